@@ -1,0 +1,51 @@
+"""A rendered deck: the input text plus the files it reads, ready to be written to a run."""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import jinja2
+
+from ..paths import TEMPLATES
+
+
+@dataclass(frozen=True)
+class Deck:
+    """Input script ``text`` (named ``name``), the ``files`` it reads (name → text), and
+    ``meta``: derived numbers a reader of the run needs (dt, particle count, stage caps)."""
+
+    name: str
+    text: str
+    files: dict[str, str] = field(default_factory=dict)
+    meta: dict = field(default_factory=dict)
+
+    def write(self, directory: Path) -> Path:
+        directory.mkdir(parents=True, exist_ok=True)
+        for fname, content in self.files.items():
+            (directory / fname).write_text(content)
+        path = directory / self.name
+        path.write_text(self.text)
+        return path
+
+
+def _g(value: float) -> str:
+    """Numbers in decks: 10 significant digits, enough to round-trip every physics input."""
+    return f"{float(value):.10g}"
+
+
+def environment(engine: str) -> jinja2.Environment:
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES / engine),
+                             undefined=jinja2.StrictUndefined, keep_trailing_newline=True)
+    env.filters["g"] = _g
+    return env
+
+
+def templates_digest(engine: str) -> str:
+    """SHA-256 over every template of ``engine``: a run is only reusable with the same ones."""
+    h = hashlib.sha256()
+    for path in sorted((TEMPLATES / engine).glob("*")):
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()

@@ -1,0 +1,199 @@
+"""The LAMMPS template: how LAMMPS expresses the slump scene and two-body tests, and how its
+output is read. Which build is present, and its quirks, come from the profile."""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+from .. import physics as ph
+from ..fidelity import Fidelity
+from ..mixes import Material, Mix, SizeDistribution
+from ..packing import Packing, place
+from ..scenes import SlumpScene
+from .deck import Deck, environment
+from .profiles import EngineProfile
+
+#: per-atom columns the slump metrics read; nothing else is dumped.
+DUMP_COLUMNS = ("x", "y", "z", "radius", "vz")
+
+
+@dataclass(frozen=True)
+class Contact:
+    """Engine inputs of one contact pair (pp: particle–particle, pw: particle–wall), SI."""
+
+    cohesion: str       # "jkr" or "dmt"
+    E: float            # Young's modulus to type, Pa
+    nu: float
+    gamma: float        # surface energy in the engine's convention, J/m²
+    damping: str
+    damping_input: float
+    kt: float           # Mindlin k_t = 8G*, Pa
+    x_gamma_t: float
+    mu_s: float
+    mu_roll: float
+    k_roll: float       # N/m
+    gamma_roll: float   # N·s/m
+    e_eff: float        # the pair modulus this contact must have, Pa (for checks and tests)
+    restitution: float  # the measured e this contact must reproduce
+
+
+def contacts(mix: Mix, glass: Material, steel: Material, fidelity: Fidelity,
+             psd: SizeDistribution, profile: EngineProfile,
+             damping_input: dict[str, float] | None = None) -> dict[str, Contact]:
+    """Particle–particle and particle–wall contacts for a mix at a fidelity on a build.
+
+    The particles take the fidelity's model shear modulus; steel keeps its real one (a plate
+    and cone far stiffer than the grains, as in the experiment). ``damping_input`` maps
+    "pp"/"pw" to the engine's damping input found by calibration; None gives a placeholder
+    of e itself, used only to build calibration decks.
+    """
+    cap = profile.capabilities
+    e_p = ph.youngs_modulus(fidelity.shear_modulus, glass.poisson)
+    e_s = ph.youngs_modulus(steel.shear_modulus, steel.poisson)
+    r_ref = psd.d_mean_volume / 2
+    m_ref = ph.sphere_mass(r_ref, glass.density)
+    damping_input = damping_input or {"pp": mix.e_pp, "pw": mix.e_pw}
+    out = {}
+    for kind, other, e_mix, mu_s, mu_r, law in (
+            ("pp", None, mix.e_pp, mix.mu_s_pp, mix.mu_r_pp, "jkr"),
+            ("pw", steel, mix.e_pw, mix.mu_s_pw, mix.mu_r_pw, cap.wall_cohesion)):
+        e_o, nu_o = (None, None) if other is None else (e_s, other.poisson)
+        e_eff = ph.effective_modulus(e_p, glass.poisson, e_o, nu_o)
+        g_eff = ph.effective_shear_modulus(e_p, glass.poisson, e_o, nu_o)
+        r_eff = ph.effective_radius(r_ref, None if other else r_ref)
+        m_eff = ph.effective_mass(m_ref, None if other else m_ref)
+        e_in = e_p if other is None else ph.wall_modulus_input(e_eff, glass.poisson,
+                                                               cap.wall_modulus)
+        mu_roll = ph.rolling_friction_input(mu_r, r_ref, r_eff)
+        k_roll = ph.rolling_stiffness_input(mu_roll, e_eff, r_eff) if mu_roll > 0 else 0.0
+        out[kind] = Contact(
+            cohesion=law, E=e_in, nu=glass.poisson,
+            gamma=ph.engine_surface_energy(mix.gamma, law), damping=cap.damping,
+            damping_input=damping_input[kind], kt=ph.mindlin_stiffness_input(g_eff),
+            x_gamma_t=ph.tangential_damping_ratio(e_eff, g_eff), mu_s=mu_s, mu_roll=mu_roll,
+            k_roll=k_roll,
+            gamma_roll=ph.rolling_damping_input(k_roll, m_eff, e_mix) if k_roll else 0.0,
+            e_eff=e_eff, restitution=e_mix)
+    return out
+
+
+def slump_numerics(scene: SlumpScene, fidelity: Fidelity, glass: Material,
+                   psd: SizeDistribution) -> dict:
+    """Timestep, skin and step counts of a slump deck."""
+    dt = ph.timestep(fidelity.dt_fraction, psd.d_min / 2, glass.density,
+                     fidelity.shear_modulus, glass.poisson)
+    return {"dt": dt, "skin": ph.neighbor_skin(psd.d_min), "g": ph.G_EARTH,
+            "dump_every": max(1, round(fidelity.dump_interval / dt)),
+            "check_every": max(1, round(scene.rest_check_interval / dt)),
+            "thermo_every": max(1, round(scene.rest_check_interval / dt)),
+            "rayleigh_time": dt / fidelity.dt_fraction}
+
+
+def render_slump(mix: Mix, scene: SlumpScene, fidelity: Fidelity, profile: EngineProfile,
+                 glass: Material, steel: Material, psd: SizeDistribution, seed: int,
+                 damping_input: dict[str, float]) -> Deck:
+    """The slump deck: a pure function of its arguments (the packing is seeded)."""
+    psd = psd.scaled(fidelity.size_scale)
+    column, solid = scene.filling_column(psd)
+    packing = place(column, psd, solid, seed)
+    num = slump_numerics(scene, fidelity, glass, psd)
+    dt = num["dt"]
+    half = scene.plate_size / 2
+    z_hi = max(column.z_top, scene.cone_height + scene.lift_height) + psd.d_max
+    files = {"packing.data": packing.lammps_data(glass.density, (-half, -half, -psd.d_max),
+                                                 (half, half, z_hi)),
+             }
+    fill_steps = math.ceil(scene.fill_max_time / dt)
+    settle_steps = math.ceil(scene.settle_after_strike / dt)
+    stages = {"fill_steps": fill_steps, "settle_steps": settle_steps,
+              "flow_steps": math.ceil(scene.rest_max_time / dt),
+              "fill_cap_time": (fill_steps + settle_steps) * dt,
+              "funnel_top": column.sections[1][1], "collar_top": column.z_top}
+    ctx = {"mix": mix, "scene": scene, "fidelity": fidelity, "profile": profile,
+           "pp": contacts(mix, glass, steel, fidelity, psd, profile, damping_input)["pp"],
+           "pw": contacts(mix, glass, steel, fidelity, psd, profile, damping_input)["pw"],
+           "numerics": num, "stages": stages, "dump_columns": DUMP_COLUMNS,
+           "files": {"packing": "packing.data", "frames": "frames.dump",
+                     "final": "final.dump"}}
+    text = environment("lammps").get_template("slump.in.j2").render(ctx)
+    meta = {"dt": dt, "rayleigh_time": num["rayleigh_time"], "particles_placed":
+            len(packing.radii), "placed_volume_fractions": packing.volume_fractions(),
+            "simulated_time_cap": (fill_steps + settle_steps + stages["flow_steps"]) * dt,
+            "psd": {"diameters": list(psd.diameters),
+                    "volume_fractions": list(psd.volume_fractions)}}
+    return Deck("slump.in", text, files, meta)
+
+
+def render_collision(kind: str, contact: Contact, radius: float, density: float,
+                     speed: float, dt_fraction: float, shear_modulus: float,
+                     poisson: float) -> Deck:
+    """Head-on collision of two equal spheres (pp) or a sphere on the plate (pw) at
+    ``speed`` (m/s, relative); prints the rebound velocity."""
+    dt = ph.timestep(dt_fraction, radius, density, shear_modulus, poisson)
+    r_eff = ph.effective_radius(radius, radius if kind == "pp" else None)
+    m = ph.sphere_mass(radius, density)
+    m_eff = ph.effective_mass(m, m if kind == "pp" else None)
+    t_h = ph.hertz_contact_time(m_eff, r_eff, contact.e_eff, speed)
+    gap = 0.05 * radius
+    # Approach, several contact times, then enough travel to clear the JKR neck.
+    t_total = gap / speed + 5 * t_h + 0.2 * radius / speed
+    ctx = {"kind": kind, "c": contact, "radius": radius, "density": density, "speed": speed,
+           "gap": gap, "dt": dt, "steps": math.ceil(t_total / dt),
+           "box": {"lo": -4 * radius, "hi": 4 * radius}}
+    return Deck("collision.in", environment("lammps").get_template("collision.in.j2")
+                .render(ctx), meta={"dt": dt, "contact_time": t_h})
+
+
+def render_pulloff(kind: str, contact: Contact, radius: float, density: float,
+                   speed: float, dt: float, overlap: float, travel: float) -> Deck:
+    """Two touching spheres (pp) or a sphere on the plate (pw) pulled apart at ``speed``
+    (m/s) from ``overlap`` (m) over ``travel`` (m); prints the contact force every step."""
+    steps = math.ceil(travel / speed / dt)
+    ctx = {"kind": kind, "c": contact, "radius": radius, "density": density, "speed": speed,
+           "overlap": overlap, "dt": dt, "steps": steps, "every": max(1, steps // 4000),
+           "box": {"lo": -4 * radius, "hi": 4 * radius}}
+    return Deck("pulloff.in", environment("lammps").get_template("pulloff.in.j2").render(ctx))
+
+
+_ERROR = re.compile(r"^(ERROR.*)$", re.M)
+
+
+def engine_error(text: str) -> str | None:
+    """The engine's own first ERROR line in its output, if any."""
+    m = _ERROR.search(text)
+    return m.group(1).strip() if m else None
+
+
+def thermo_rows(text: str, ncols: int) -> list[list[float]]:
+    """Numeric thermo rows with ``ncols`` columns from an engine's output."""
+    rows = []
+    for line in text.splitlines():
+        parts = line.split()
+        if len(parts) != ncols:
+            continue
+        try:
+            rows.append([float(p) for p in parts])
+        except ValueError:
+            continue
+    return rows
+
+
+def command(profile: EngineProfile, deck: str, log: str = "log.lammps") -> list[str]:
+    """The command line that runs ``deck`` in the current directory."""
+    return [profile.executable, "-in", deck, "-log", log, "-nocite"]
+
+
+_STAGE = re.compile(r"^DEMORCH_STAGE (\w+)")
+
+
+def progress_time(line: str) -> float | None:
+    """Simulated time (s) from a slump thermo row (step, time, atoms, ke, vrms)."""
+    parts = line.split()
+    if len(parts) == 5 and parts[0].isdigit():
+        try:
+            return float(parts[1])
+        except ValueError:
+            return None
+    return None

@@ -1,0 +1,70 @@
+"""Running an engine on a written deck: subprocess, progress, the engine's own errors."""
+
+from __future__ import annotations
+
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+from typing import Callable
+
+from .engines import lammps
+from .engines.deck import Deck
+from .engines.profiles import EngineProfile
+from .errors import EngineError, EngineNotFound
+
+
+def run_engine(profile: EngineProfile, deck_path: Path, *, total_time: float | None = None,
+               progress: Callable[[float], None] | None = None,
+               timeout: float | None = None) -> tuple[str, float]:
+    """Run the engine on ``deck_path`` in its directory; returns (screen output, wall s).
+
+    ``progress`` receives the simulated time of each thermo row. A non-zero exit or an ERROR
+    line raises EngineError quoting the engine's message and the log's path.
+    """
+    cwd = deck_path.parent
+    cmd = lammps.command(profile, deck_path.name)
+    t0 = time.perf_counter()
+    lines: list[str] = []
+    try:
+        proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, text=True, bufsize=1)
+    except OSError as exc:
+        raise EngineNotFound(f"cannot start {profile.executable}: {exc.strerror}; "
+                             "reinstall the engine or pick another with --engine") from None
+    try:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            lines.append(line)
+            if progress is not None:
+                t = lammps.progress_time(line)
+                if t is not None:
+                    progress(t)
+            if timeout and time.perf_counter() - t0 > timeout:
+                proc.kill()
+                raise EngineError(f"{profile.engine} exceeded its wall-time cap of "
+                                  f"{timeout:.0f} s; log: {cwd / 'log.lammps'}")
+        proc.wait()
+    except BaseException:
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+        raise
+    text = "".join(lines)
+    (cwd / "screen.txt").write_text(text)
+    err = lammps.engine_error(text)
+    if err or proc.returncode != 0:
+        raise EngineError(f"{profile.engine} failed: {err or f'exit code {proc.returncode}'}"
+                          f"; log: {cwd / 'log.lammps'}")
+    return text, time.perf_counter() - t0
+
+
+def run_scratch(profile: EngineProfile, deck: Deck) -> str:
+    """Run a small deck in a throw-away directory and return its screen output."""
+    with tempfile.TemporaryDirectory(prefix="dem_orch-") as tmp:
+        path = deck.write(Path(tmp))
+        text, _ = run_engine(profile, path, timeout=600)
+        return text

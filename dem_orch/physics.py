@@ -1,0 +1,173 @@
+"""Every conversion from measured parameters to engine inputs, as small pure functions.
+
+SI units throughout: m, kg, s, Pa, N, J. Subscript "eff" (written * in the docs) is the
+pair value of two bodies; a flat wall has infinite radius and mass.
+"""
+
+from __future__ import annotations
+
+import math
+
+G_EARTH = 9.81  # m/s², standard gravity
+
+
+# --- elastic and pair quantities -------------------------------------------------------
+
+def youngs_modulus(shear_modulus: float, poisson: float) -> float:
+    """E = 2G(1+ν), Pa. The study reports shear moduli; engines take E."""
+    return 2.0 * shear_modulus * (1.0 + poisson)
+
+
+def effective_modulus(e1: float, nu1: float, e2: float | None = None,
+                      nu2: float | None = None) -> float:
+    """E* (Pa) of two bodies, 1/E* = (1−ν1²)/E1 + (1−ν2²)/E2; a second body of None is
+    the same material as the first."""
+    e2 = e1 if e2 is None else e2
+    nu2 = nu1 if nu2 is None else nu2
+    return 1.0 / ((1 - nu1 ** 2) / e1 + (1 - nu2 ** 2) / e2)
+
+
+def effective_shear_modulus(e1: float, nu1: float, e2: float | None = None,
+                            nu2: float | None = None) -> float:
+    """G* (Pa) of Mindlin's tangential stiffness, 1/G* = Σ 2(2−ν)(1+ν)/E."""
+    e2 = e1 if e2 is None else e2
+    nu2 = nu1 if nu2 is None else nu2
+    return 1.0 / (2 * (2 - nu1) * (1 + nu1) / e1 + 2 * (2 - nu2) * (1 + nu2) / e2)
+
+
+def effective_radius(r1: float, r2: float | None = None) -> float:
+    """R* (m), 1/R* = 1/R1 + 1/R2; r2 = None is a flat wall (R* = R1)."""
+    return r1 if r2 is None else r1 * r2 / (r1 + r2)
+
+
+def sphere_mass(radius: float, density: float) -> float:
+    """Mass (kg) of a sphere of radius (m) and density (kg/m³)."""
+    return density * 4.0 / 3.0 * math.pi * radius ** 3
+
+
+def effective_mass(m1: float, m2: float | None = None) -> float:
+    """m* (kg); m2 = None is an immovable wall (m* = m1)."""
+    return m1 if m2 is None else m1 * m2 / (m1 + m2)
+
+
+# --- time scales and overlaps ----------------------------------------------------------
+
+def rayleigh_time(radius: float, density: float, shear_modulus: float, poisson: float) -> float:
+    """Rayleigh-wave time (s) across a sphere: T_R = πR√(ρ/G)/(0.1631ν + 0.8766).
+    Use the smallest radius in the packing; it bounds the stable timestep."""
+    return math.pi * radius * math.sqrt(density / shear_modulus) / (0.1631 * poisson + 0.8766)
+
+
+def hertz_max_overlap(m_eff: float, r_eff: float, e_eff: float, speed: float) -> float:
+    """Peak overlap (m) of an undamped Hertz impact at normal speed (m/s):
+    δ_max = (15 m* v² / (16 E* √R*))^(2/5)."""
+    return (15 * m_eff * speed ** 2 / (16 * e_eff * math.sqrt(r_eff))) ** 0.4
+
+
+def hertz_contact_time(m_eff: float, r_eff: float, e_eff: float, speed: float) -> float:
+    """Duration (s) of an undamped Hertz impact: t_H = 2.87 (m*²/(R* E*² v))^(1/5)."""
+    return 2.87 * (m_eff ** 2 / (r_eff * e_eff ** 2 * speed)) ** 0.2
+
+
+def hertz_normal_stiffness(e_eff: float, r_eff: float, overlap: float) -> float:
+    """Tangent normal stiffness (N/m) of a Hertz contact, S_n = 2E*√(R*δ)."""
+    return 2 * e_eff * math.sqrt(r_eff * overlap)
+
+
+def tsuji_beta(restitution: float) -> float:
+    """Damping ratio β = ln e/√(ln² e + π²) of the Hertz–Mindlin (EDEM) damping form."""
+    ln_e = math.log(restitution)
+    return ln_e / math.sqrt(ln_e ** 2 + math.pi ** 2)
+
+
+# --- cohesion --------------------------------------------------------------------------
+
+#: pull-off force per unit (γ·R*) of each cohesion law, in the convention of its surface
+#: energy: the study's calibration (Li et al. 2021, Eq. 9), JKR theory as LAMMPS implements
+#: it, and DMT.
+PULLOFF_FACTOR = {"study": 1.5 * math.pi, "jkr": 3.0 * math.pi, "dmt": 4.0 * math.pi}
+
+
+def pulloff_force(gamma: float, r_eff: float, law: str = "study") -> float:
+    """Pull-off force (N) of a contact with surface energy γ (J/m²) under ``law``."""
+    return PULLOFF_FACTOR[law] * gamma * r_eff
+
+
+def engine_surface_energy(gamma_study: float, law: str) -> float:
+    """Surface energy (J/m²) to give an engine whose cohesion law is ``law`` ("jkr", "dmt").
+
+    The physical quantity is the measured pull-off force: the study turned its tilted-plate
+    forces into γ with F = 1.5·π·γ·R*, so the engine must reproduce F, not γ. LAMMPS' JKR
+    gives F = 3πγR*, hence γ_engine = γ_study/2; DMT gives 4πγR*, hence 0.375·γ_study.
+    """
+    return gamma_study * PULLOFF_FACTOR["study"] / PULLOFF_FACTOR[law]
+
+
+def jkr_pulloff_distance(gamma_engine: float, r_eff: float, e_eff: float) -> float:
+    """Separation (m) beyond contact at which a JKR neck breaks:
+    δ_c = (3π²/16)^(1/3) (R*γ²/E*²)^(1/3), with γ in LAMMPS' convention."""
+    return (3 * math.pi ** 2 / 16) ** (1 / 3) * (r_eff * gamma_engine ** 2 / e_eff ** 2) ** (1 / 3)
+
+
+# --- wall and rolling inputs -----------------------------------------------------------
+
+def wall_modulus_input(e_eff_target: float, poisson: float, formula: str) -> float:
+    """Young's modulus (Pa) to type into a LAMMPS wall fix so that its pair modulus equals
+    ``e_eff_target``. Wall fixes take one E and ν and derive the pair modulus themselves:
+    ``"2(1-nu^2)"`` is E/(2(1−ν²)) (documented; 2025 builds), ``"2(1-nu)"`` is E/(2(1−ν))
+    (2021 builds)."""
+    factor = {"2(1-nu^2)": 2 * (1 - poisson ** 2), "2(1-nu)": 2 * (1 - poisson)}[formula]
+    return e_eff_target * factor
+
+
+def mindlin_stiffness_input(g_eff: float) -> float:
+    """LAMMPS ``tangential mindlin`` k_t (Pa): the tangential stiffness is k_t·a with
+    k_t = 8G*, a the contact radius. Typed explicitly so no engine re-derives G* from ν."""
+    return 8.0 * g_eff
+
+
+def rolling_friction_input(mu_r: float, r_i: float, r_eff: float) -> float:
+    """LAMMPS ``rolling sds`` μ_roll for the study's constant torque μ_r·F_n·R_i.
+
+    LAMMPS limits the rolling torque to R*·μ_roll·F_n, so μ_roll = μ_r·R_i/R*: 2μ_r for two
+    equal spheres, μ_r against a flat wall (R* = R_i)."""
+    return mu_r * r_i / r_eff
+
+
+ROLLING_REFERENCE_OVERLAP = 0.01
+"""Overlap, as a fraction of R*, at which the rolling spring's normal stiffness is taken."""
+
+
+def rolling_stiffness_input(mu_roll: float, e_eff: float, r_eff: float) -> float:
+    """LAMMPS ``rolling sds`` k_roll (N/m).
+
+    Ai et al. (2011) give the rolling torque stiffness k_r = 2.25·k_n·μ²·R*²; LAMMPS' torque
+    is R*·k_roll·ξ with ξ ≈ R*·θ, so k_roll = 2.25·k_n·μ². k_n is the Hertz stiffness at an
+    overlap of ROLLING_REFERENCE_OVERLAP·R*: the spring only needs to reach the torque limit
+    within a small rotation, the limit (μ_roll) carries the physics."""
+    k_n = hertz_normal_stiffness(e_eff, r_eff, ROLLING_REFERENCE_OVERLAP * r_eff)
+    return 2.25 * k_n * mu_roll ** 2
+
+
+def rolling_damping_input(k_roll: float, m_eff: float, restitution: float) -> float:
+    """LAMMPS ``rolling sds`` γ_roll (N·s/m): the rolling spring damped at the same ratio
+    |β| as the normal contact of restitution e, γ = 2|β|√(m* k_roll)."""
+    return 2 * abs(tsuji_beta(restitution)) * math.sqrt(m_eff * k_roll)
+
+
+def timestep(fraction: float, r_min: float, density: float, shear_modulus: float,
+             poisson: float) -> float:
+    """Timestep (s) as a fraction of the Rayleigh time of the smallest sphere."""
+    return fraction * rayleigh_time(r_min, density, shear_modulus, poisson)
+
+
+def tangential_damping_ratio(e_eff: float, g_eff: float) -> float:
+    """η_t/η_n of the Hertz–Mindlin damping form: both use the same β with their own
+    stiffness, so η_t/η_n = √(S_t/S_n) = √(8G*/(2E*)). LAMMPS takes it as x_γ,t."""
+    return math.sqrt(4.0 * g_eff / e_eff)
+
+
+def neighbor_skin(d_min: float) -> float:
+    """Neighbour-list skin (m): half the smallest diameter. Grains move far less than that
+    between rebuilds at a stable timestep, and a larger skin only adds pairs to check."""
+    return 0.5 * d_min

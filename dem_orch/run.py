@@ -1,0 +1,193 @@
+"""A Run: one case (mix, scene, fidelity, seed, engine) in a directory named by a hash of
+everything that determines its result, holding deck, log, dumps, curve and metrics."""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import json
+import os
+import time
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from . import __version__
+from .calibration import Conditions, calibrate
+from .dumps import read_frames
+from .engines import lammps
+from .engines.deck import templates_digest
+from .engines.profiles import EngineProfile
+from .errors import EngineError, RunUnstable
+from .execute import run_engine
+from .experiments import for_mix
+from .fidelity import Fidelity
+from .metrics import SlumpMetrics, analyse
+from .mixes import Material, Mix, SizeDistribution
+from .packing import class_volume_fractions
+from .report import plot_curve
+from .scenes import SlumpScene
+
+#: more grains than this fraction leaving the domain means the run blew up, not that a few
+#: rolled off the plate.
+LOST_FRACTION_LIMIT = 0.01
+
+
+@dataclass(frozen=True)
+class Case:
+    mix: Mix
+    scene: SlumpScene
+    fidelity: Fidelity
+    profile: EngineProfile
+    glass: Material
+    steel: Material
+    psd: SizeDistribution
+    seed: int = 1
+
+    def state(self) -> dict:
+        """Everything the result depends on; its hash names the run directory."""
+        return {"mix": self.mix.as_dict(), "scene": self.scene.as_dict(),
+                "fidelity": self.fidelity.as_dict(), "seed": self.seed,
+                "engine": {"key": self.profile.key, "version": self.profile.version},
+                "materials": [asdict(self.glass), asdict(self.steel)],
+                "psd": asdict(self.psd), "templates": templates_digest("lammps"),
+                "dem_orch": __version__}
+
+    @property
+    def digest(self) -> str:
+        return hashlib.sha256(json.dumps(self.state(), sort_keys=True).encode()).hexdigest()
+
+    def directory(self, root: Path) -> Path:
+        return root / (f"{self.scene.kind}-{self.mix.name}-{self.fidelity.name}-s{self.seed}-"
+                       f"{self.profile.key}-{self.digest[:10]}")
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write via a temporary file and rename, so no reader sees half a file."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+@contextmanager
+def locked(directory: Path):
+    """Hold an exclusive lock on a run directory: a second process asking for the same case
+    waits, then finds the finished result instead of running it again."""
+    directory.mkdir(parents=True, exist_ok=True)
+    with open(directory / ".lock", "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def _status(directory: Path, state: str, **extra) -> None:
+    write_atomic(directory / "status.json", json.dumps({"state": state, **extra}, indent=1))
+
+
+def calibrate_case(case: Case) -> dict:
+    """Damping inputs for the case's pp and pw contacts, from two-body runs."""
+    psd = case.psd.scaled(case.fidelity.size_scale)
+    cond = Conditions(psd.d_mean_volume / 2, case.glass.density, case.scene.impact_speed,
+                      case.fidelity.dt_fraction, case.fidelity.shear_modulus,
+                      case.glass.poisson)
+    c = lammps.contacts(case.mix, case.glass, case.steel, case.fidelity, psd, case.profile)
+    return {kind: calibrate(case.profile, kind, c[kind], cond) for kind in ("pp", "pw")}
+
+
+def run_slump(case: Case, root: Path, force: bool = False, progress: bool = True) -> dict:
+    """Run (or reuse) a slump case; returns its metrics dict."""
+    directory = case.directory(root)
+    with locked(directory):
+        metrics_path = directory / "metrics.json"
+        if not force and metrics_path.exists():
+            metrics = json.loads(metrics_path.read_text())
+            return metrics | {"cached": True}
+        t_start = time.perf_counter()
+        _status(directory, "running")
+        write_atomic(directory / "state.json", json.dumps(case.state(), indent=1))
+        try:
+            metrics = _execute(case, directory)
+        except BaseException as exc:
+            _status(directory, "failed", error=str(exc) or type(exc).__name__)
+            raise
+        metrics["wall_time"] = time.perf_counter() - t_start
+        write_atomic(metrics_path, json.dumps(metrics, indent=1))
+        _status(directory, "done")
+        return metrics
+
+
+def _execute(case: Case, directory: Path) -> dict:
+    cal = calibrate_case(case)
+    write_atomic(directory / "calibration.json", json.dumps(cal, indent=1))
+    deck = lammps.render_slump(case.mix, case.scene, case.fidelity, case.profile, case.glass,
+                               case.steel, case.psd, case.seed,
+                               {k: v["input"] for k, v in cal.items()})
+    for stale in ("frames.dump", "final.dump"):
+        (directory / stale).unlink(missing_ok=True)
+    deck_path = deck.write(directory)
+    total = deck.meta["simulated_time_cap"]
+    bar = tqdm(total=round(total, 2), unit="s sim", desc=f"{case.mix.name} slump",
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} s "
+                          "[{elapsed}<{remaining}]", leave=False, disable=None)
+
+    def advance(t: float) -> None:
+        bar.update(max(0.0, min(t, total) - bar.n))
+
+    try:
+        text, engine_time = run_engine(case.profile, deck_path, total_time=total,
+                                       progress=advance)
+    finally:
+        bar.close()
+    frames = read_frames(directory / "frames.dump")
+    final = read_frames(directory / "final.dump")
+    if not frames or not final:
+        raise EngineError(f"{case.profile.engine} wrote no frames; log: "
+                          f"{directory / 'log.lammps'}")
+    if final[-1].step != frames[-1].step:
+        frames.append(final[-1])
+    _check_stable(frames, directory)
+    dt = deck.meta["dt"]
+    step0 = frames[0].step
+    s = case.scene
+    metric = SlumpMetrics(cone_height=s.cone_height, gap=s.body_gap * deck.meta["psd"]
+                          ["diameters"][0], axis_radius=s.axis_radius,
+                          rising_speed=s.upward_speed * s.lift_speed,
+                          directions=s.spread_directions)
+    curve, result = analyse((((f.step - step0) * dt, f) for f in frames), metric)
+    curve.to_csv(directory / "curve.csv", index=False, float_format="%.6g")
+    psd_scaled = case.psd.scaled(case.fidelity.size_scale)
+    exp = for_mix(case.mix.name)
+    plot_curve({f"{case.mix.name}, {case.fidelity.name}": curve}, exp, directory / "curve.png",
+               f"Slump flow, mix {case.mix.name} ({case.profile.engine} {case.profile.version})")
+    n0 = len(frames[0])
+    return result | {
+        "mix": case.mix.name, "scene": s.name, "fidelity": case.fidelity.name,
+        "seed": case.seed, "engine": case.profile.describe(), "engine_key": case.profile.key,
+        "particles": n0, "particles_placed": deck.meta["particles_placed"],
+        "lost_grains": n0 - len(frames[-1]), "dt": dt,
+        "rayleigh_time": deck.meta["rayleigh_time"],
+        "simulated_time": frames[-1].step * dt, "engine_time": engine_time,
+        "initial_top": float(s.cone_height - curve["slump"].iloc[0]),
+        "size_fractions_target": list(psd_scaled.volume_fractions),
+        "size_fractions_achieved": class_volume_fractions(frames[0]["radius"], psd_scaled),
+        "restitution_measured": {k: v["measured"] for k, v in cal.items()},
+        "run_dir": str(directory), "dem_orch": __version__}
+
+
+def _check_stable(frames, directory: Path) -> None:
+    """A run whose grains vanished or went non-finite yields no metrics."""
+    n0, n1 = len(frames[0]), len(frames[-1])
+    for f in frames:
+        if not all(np.isfinite(v).all() for v in f.columns.values()):
+            raise RunUnstable(f"non-finite positions or velocities at step {f.step}; lower "
+                              f"--dt-fraction; log: {directory / 'log.lammps'}")
+    if n0 - n1 > LOST_FRACTION_LIMIT * n0:
+        raise RunUnstable(f"{n0 - n1} of {n0} grains left the domain (limit "
+                          f"{LOST_FRACTION_LIMIT:.0%}); the run is unstable — lower "
+                          f"--dt-fraction; log: {directory / 'log.lammps'}")

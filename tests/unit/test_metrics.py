@@ -1,0 +1,80 @@
+"""Slump metrics on synthetic spreads whose answer is known."""
+
+import math
+
+import numpy as np
+import pytest
+
+from dem_orch.dumps import Frame
+from dem_orch.metrics import SlumpMetrics, first_crossing, main_body, slump_flow
+
+
+def hex_disc(diameter, grain_d, ellipse=(1.0, 1.0)):
+    """Touching grains on a hexagonal grid filling an ellipse of axes diameter·ellipse."""
+    a, b = diameter / 2 * ellipse[0], diameter / 2 * ellipse[1]
+    r = grain_d / 2
+    pts = []
+    for j, y in enumerate(np.arange(-b, b + grain_d, grain_d * math.sqrt(3) / 2)):
+        for x in np.arange(-a, a + grain_d, grain_d) + (r if j % 2 else 0):
+            # the grain lies wholly inside the ellipse
+            if (x / (a - r)) ** 2 + (y / (b - r)) ** 2 <= 1:
+                pts.append((x, y, r))
+    return np.array(pts), np.full(len(pts), r)
+
+
+def test_disc_of_known_diameter():
+    pos, r = hex_disc(0.45, 0.01)
+    # The extreme grains sit within one grain of the edge: the answer is D − (0..d).
+    assert slump_flow(pos[:, :2], r) == pytest.approx(0.45, abs=0.01)
+
+
+def test_ellipse_gives_mean_of_axes():
+    pos, r = hex_disc(0.4, 0.008, ellipse=(1.25, 0.75))
+    # largest diameter 0.5 m, perpendicular 0.3 m, mean 0.4 m
+    assert slump_flow(pos[:, :2], r) == pytest.approx(0.4, abs=0.008)
+
+
+def test_runaway_grains_are_not_part_of_the_spread():
+    pos, r = hex_disc(0.45, 0.01)
+    runaways = np.array([[0.40, 0.0, 0.005], [-0.1, 0.38, 0.005], [0.0, -0.42, 0.005]])
+    pos = np.vstack([pos, runaways])
+    r = np.concatenate([r, np.full(3, 0.005)])
+    body = main_body(pos, r, gap=0.005)
+    assert body.sum() == len(r) - 3
+    assert slump_flow(pos[body, :2], r[body]) == pytest.approx(0.45, abs=0.01)
+    # With every grain counted the spread would be far larger: the exclusion matters.
+    assert slump_flow(pos[:, :2], r) > 0.7
+
+
+def test_main_body_keeps_a_grain_touching_the_edge():
+    pos, r = hex_disc(0.3, 0.01)
+    edge = np.array([[0.15 + 0.005 + 0.001, 0.0, 0.005]])  # 1 mm from the last grain
+    body = main_body(np.vstack([pos, edge]), np.append(r, 0.005), gap=0.005)
+    assert body.all()
+
+
+def test_first_crossing_interpolates():
+    t = np.array([0.0, 1.0, 2.0, 3.0])
+    y = np.array([0.2, 0.4, 0.6, 0.7])
+    assert first_crossing(t, y, 0.5) == pytest.approx(1.5)
+    assert first_crossing(t, y, 0.8) is None
+
+
+def _frame(pos, r, vz):
+    return Frame(0, np.zeros((3, 2)), {"x": pos[:, 0], "y": pos[:, 1], "z": pos[:, 2],
+                                       "radius": r, "vz": vz})
+
+
+def test_slump_ignores_grains_riding_up_on_the_cone():
+    # A resting heap: a column of grains on the axis, top at 0.1 m, plus one grain at
+    # 0.25 m, touching the heap through a chain, rising with the cone at 0.06 m/s.
+    r = 0.005
+    zs = np.arange(r, 0.1, 2 * r)
+    heap = np.column_stack([np.zeros_like(zs), np.zeros_like(zs), zs])
+    chain = np.array([[0, 0, z] for z in np.arange(zs[-1] + 2 * r, 0.25, 2 * r)])
+    pos = np.vstack([heap, chain])
+    vz = np.concatenate([np.zeros(len(heap)), np.full(len(chain), 0.06)])
+    m = SlumpMetrics(cone_height=0.3, gap=0.002, axis_radius=0.05, rising_speed=0.03)
+    row = m.per_frame(1.0, _frame(pos, np.full(len(pos), r), vz))
+    assert row["top"] == pytest.approx(zs[-1] + r)
+    assert row["slump"] == pytest.approx(0.3 - (zs[-1] + r))
