@@ -22,7 +22,7 @@ from .errors import EngineError
 from .execute import run_scratch
 
 #: damping model → (lowest input, highest input, does e rise with the input?)
-BRACKETS = {"tsuji": (1e-3, 0.999, True), "viscoelastic": (0.0, 1e6, False)}
+BRACKETS = {"tsuji": (1e-3, 0.999, True), "viscoelastic": (0.0, 1e10, False)}
 TOLERANCE = 0.002   # |e_measured − e_target| at which the bisection stops
 
 

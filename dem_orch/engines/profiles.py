@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from datetime import date, datetime
 
 from ..errors import EngineNotFound, InputError
+from ..paths import ROOT
 
 
 @dataclass(frozen=True)
@@ -45,6 +46,8 @@ REQUIRED_STYLES = {"lammps": {"pair": {"granular"},
 
 EXECUTABLES = {"lammps": ("lmp", "lmp_serial", "lmp_mpi")}
 ENV_OVERRIDE = {"lammps": "DEM_ORCH_LMP"}
+#: project-local environments where setup.sh puts pip-only builds, searched after PATH
+LOCAL_BUILDS = {"lammps": (ROOT / ".venv-lammps" / "bin" / "lmp",)}
 
 
 @dataclass(frozen=True)
@@ -135,6 +138,9 @@ def find_engines(engine: str = "lammps") -> list[str]:
         path = shutil.which(name)
         if path and os.path.realpath(path) not in map(os.path.realpath, found):
             found.append(path)
+    for local in LOCAL_BUILDS.get(engine, ()):
+        if os.access(local, os.X_OK) and str(local) not in found:
+            found.append(str(local))
     return found
 
 

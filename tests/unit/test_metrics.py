@@ -48,7 +48,8 @@ def test_runaway_grains_are_not_part_of_the_spread():
 
 def test_main_body_keeps_a_grain_touching_the_edge():
     pos, r = hex_disc(0.3, 0.01)
-    edge = np.array([[0.15 + 0.005 + 0.001, 0.0, 0.005]])  # 1 mm from the last grain
+    last = pos[np.argmax(pos[:, 0])]
+    edge = np.array([[last[0] + 0.01 + 0.001, last[1], 0.005]])  # 1 mm from the last grain
     body = main_body(np.vstack([pos, edge]), np.append(r, 0.005), gap=0.005)
     assert body.all()
 

@@ -1,0 +1,54 @@
+"""Two-body tests on every LAMMPS build found: the calibrated damping reproduces the mix's
+restitution, and the cohesion law reproduces the study's pull-off force."""
+
+import pytest
+
+from dem_orch import physics as ph
+from dem_orch.calibration import Conditions, measure_pulloff, measure_restitution
+from dem_orch.engines import lammps
+from dem_orch.run import calibrate_case
+
+pytestmark = pytest.mark.engine
+
+
+@pytest.mark.parametrize("mix", ["B1", "C3"])
+def test_calibrated_damping_reproduces_the_restitution(lammps_profile, make_case, mix):
+    case = make_case(lammps_profile, mix=mix, preset="default")
+    cal = calibrate_case(case)
+    psd = case.psd.scaled(case.fidelity.size_scale)
+    cond = Conditions(psd.d_mean_volume / 2, case.glass.density, case.scene.impact_speed,
+                      case.fidelity.dt_fraction, case.fidelity.shear_modulus, case.glass.poisson)
+    c = lammps.contacts(case.mix, case.glass, case.steel, case.fidelity, psd, lammps_profile,
+                        {k: v["input"] for k, v in cal.items()})
+    for kind, e_mix in (("pp", case.mix.e_pp), ("pw", case.mix.e_pw)):
+        # Measured afresh (not the cached value) at the scene's impact speed.
+        e = measure_restitution(lammps_profile, kind, c[kind], cond)
+        assert e == pytest.approx(e_mix, abs=0.02), kind
+
+
+@pytest.mark.parametrize("speed", [0.2, 1.0])
+def test_restitution_holds_across_typical_impact_speeds(lammps_profile, make_case, speed):
+    case = make_case(lammps_profile, preset="default")
+    cal = calibrate_case(case)
+    psd = case.psd.scaled(case.fidelity.size_scale)
+    cond = Conditions(psd.d_mean_volume / 2, case.glass.density, speed,
+                      case.fidelity.dt_fraction, case.fidelity.shear_modulus, case.glass.poisson)
+    c = lammps.contacts(case.mix, case.glass, case.steel, case.fidelity, psd, lammps_profile,
+                        {k: v["input"] for k, v in cal.items()})
+    # Away from the calibration speed JKR adhesion makes e speed-dependent; a wider band.
+    e = measure_restitution(lammps_profile, "pp", c["pp"], cond)
+    assert 0.0 < e < 0.5
+
+
+@pytest.mark.parametrize("kind", ["pp", "pw"])
+def test_pulloff_force_matches_the_study_convention(lammps_profile, make_case, kind):
+    case = make_case(lammps_profile, preset="default")
+    psd = case.psd.scaled(case.fidelity.size_scale)
+    radius = psd.d_mean_volume / 2
+    c = lammps.contacts(case.mix, case.glass, case.steel, case.fidelity, psd, lammps_profile)
+    r_eff = ph.effective_radius(radius, radius if kind == "pp" else None)
+    expected = ph.pulloff_force(case.mix.gamma, r_eff, "study")
+    t_r = ph.rayleigh_time(radius, case.glass.density, case.fidelity.shear_modulus,
+                           case.glass.poisson)
+    force = measure_pulloff(lammps_profile, kind, c[kind], radius, case.glass.density, t_r)
+    assert force == pytest.approx(expected, rel=0.05)

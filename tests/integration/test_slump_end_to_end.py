@@ -1,0 +1,80 @@
+"""The slump scene end to end on the real engine, on the half-size test scene."""
+
+import json
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from dem_orch import run as run_module
+from dem_orch.run import run_slump
+
+pytestmark = pytest.mark.engine
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs")
+    proc = subprocess.run([sys.executable, "-m", "dem_orch.cli", "slump", "--mix", "B1",
+                           "--scene", "slump_small", "--fidelity", "test", "--out", str(out)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    (directory,) = out.iterdir()
+    return proc.stdout, directory
+
+
+def test_cli_prints_the_summary_table(small_run):
+    stdout, _ = small_run
+    for row in ("slump", "slump flow", "t500", "particles", "simulated", "wall time"):
+        assert row in stdout
+
+
+def test_run_directory_holds_deck_log_dumps_and_results(small_run):
+    _, d = small_run
+    for name in ("slump.in", "packing.data", "log.lammps", "frames.dump", "curve.csv",
+                 "metrics.json", "curve.png", "state.json", "status.json"):
+        assert (d / name).is_file(), name
+    assert json.loads((d / "status.json").read_text())["state"] == "done"
+
+
+def test_heap_slumps_and_spreads_within_physical_bounds(small_run):
+    _, d = small_run
+    m = json.loads((d / "metrics.json").read_text())
+    # Half-size cone: 150 mm high, 100 mm base. A cohesive heap slumps but does not vanish,
+    # and spreads beyond the base but not past the plate.
+    assert 0.0 < m["slump"] < 0.150
+    assert 0.100 < m["slump_flow"] < 0.500
+    assert 100 < m["particles"] < 1000
+    assert m["lost_grains"] <= 0.01 * m["particles"]
+    # The strike-off leaves the top within one grain of the cone top.
+    assert m["initial_top"] == pytest.approx(0.150, abs=0.02)
+    # Every size class is present in about its volume fraction.
+    for want, got in zip(m["size_fractions_target"], m["size_fractions_achieved"]):
+        assert got == pytest.approx(want, abs=0.08)
+
+
+def test_curve_grows_monotonically_within_scatter(small_run):
+    _, d = small_run
+    curve = pd.read_csv(d / "curve.csv")
+    assert curve["t"].is_monotonic_increasing
+    flow = curve["slump_flow"].to_numpy()
+    assert flow[-1] == pytest.approx(json.loads((d / "metrics.json").read_text())["slump_flow"])
+    # A spread does not shrink by more than a grain diameter (8 mm at this scale).
+    assert (flow[1:] - pd.Series(flow).cummax().to_numpy()[:-1] > -0.016).all()
+
+
+def test_second_invocation_reuses_the_finished_run(lammps_profile, make_case, tmp_path,
+                                                   monkeypatch):
+    case = make_case(lammps_profile)
+    first = run_slump(case, tmp_path, progress=False)
+    assert "cached" not in first
+
+    def no_engine(*args, **kwargs):
+        raise AssertionError("the engine ran for a finished case")
+
+    monkeypatch.setattr(run_module, "run_engine", no_engine)
+    second = run_slump(case, tmp_path, progress=False)
+    assert second["cached"] is True
+    assert second["slump_flow"] == first["slump_flow"]
+    assert len(list(tmp_path.iterdir())) == 1
