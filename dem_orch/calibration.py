@@ -2,7 +2,8 @@
 
 No engine's damping input is the measured restitution: LAMMPS 2021's ``tsuji`` input 0.249
 gives 0.39, 2025 has only size- and speed-dependent damping, and JKR adhesion lowers the
-rebound further. So the input is found by bisection on collisions run at the conditions of
+rebound further; LIGGGHTS delivers its coefficientRestitution only without cohesion (SJKR
+takes B1's 0.249 down to 0.14). So the input is found by bisection on collisions run at the conditions of
 the scene (grain size, model modulus, timestep, impact speed), and cached by those.
 """
 
@@ -14,7 +15,7 @@ import os
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-from .engines import lammps
+from .engines import lammps, template
 from .engines.deck import templates_digest
 from .engines.lammps import Contact
 from .engines.profiles import EngineProfile
@@ -22,7 +23,9 @@ from .errors import EngineError
 from .execute import run_scratch
 
 #: damping model → (lowest input, highest input, does e rise with the input?)
-BRACKETS = {"tsuji": (1e-3, 0.999, True), "viscoelastic": (0.0, 1e10, False)}
+BRACKETS = {"tsuji": (1e-3, 0.999, True), "viscoelastic": (0.0, 1e10, False),
+            # LIGGGHTS refuses coefficientRestitution <= 0.05; 1 is undamped.
+            "coefficientRestitution": (0.06, 1.0, True)}
 TOLERANCE = 0.002   # |e_measured − e_target| at which the bisection stops
 
 
@@ -41,12 +44,19 @@ class Conditions:
 
 def measure_restitution(profile: EngineProfile, kind: str, contact: Contact,
                         cond: Conditions) -> float:
-    """Rebound over approach speed of one head-on collision on the engine (0 if stuck)."""
-    deck = lammps.render_collision(kind, contact, **asdict(cond))
+    """Rebound over approach speed of one head-on collision on the engine (0 if stuck).
+
+    ``contact`` is the engine's own (``template(profile.engine).contacts``). A deck that
+    also prints the final surface gap (m) counts a pair still touching as stuck.
+    """
+    deck = template(profile.engine).render_collision(kind, contact, **asdict(cond))
     text = run_scratch(profile, deck)
     for line in text.splitlines():
         if line.startswith("DEMORCH_RESULT"):
-            return max(0.0, float(line.split()[1]) / cond.speed)
+            values = [float(v) for v in line.split()[1:]]
+            if len(values) > 1 and values[1] <= 0:
+                return 0.0
+            return max(0.0, values[0] / cond.speed)
     raise EngineError(f"{profile.engine}: collision run printed no result")
 
 
@@ -56,7 +66,7 @@ def _cache_path() -> Path:
 
 
 def _key(profile: EngineProfile, kind: str, contact: Contact, cond: Conditions) -> str:
-    state = {"profile": profile.key, "templates": templates_digest("lammps"), "kind": kind,
+    state = {"profile": profile.key, "templates": templates_digest(profile.engine), "kind": kind,
              "contact": asdict(replace(contact, damping_input=0.0)), "cond": asdict(cond)}
     return hashlib.sha256(json.dumps(state, sort_keys=True).encode()).hexdigest()[:20]
 
@@ -118,20 +128,35 @@ def calibrate(profile: EngineProfile, kind: str, contact: Contact, cond: Conditi
     return result
 
 
-def measure_pulloff(profile: EngineProfile, kind: str, contact: Contact, radius: float,
-                    density: float, rayleigh_time: float, speed: float = 1e-4) -> float:
-    """Largest attractive force (N) while two touching spheres (pp) or a sphere and the
-    plate (pw) are pulled apart quasi-statically at ``speed`` (m/s): the pull-off force.
-
-    The spheres start pressed together by 0.1 % of R and are pulled through the pull-off
-    distance δ_c twice over, so the force minimum of the JKR curve is always crossed.
-    """
+def _jkr_pulloff_plan(kind: str, contact: Contact, radius: float, density: float,
+                      dt: float) -> dict:
+    """LAMMPS JKR: pressed together by 0.1 % of R and pulled through the pull-off distance
+    δ_c twice over, so the force minimum of the JKR curve is always crossed."""
     from . import physics as ph
     r_eff = ph.effective_radius(radius, radius if kind == "pp" else None)
     overlap = 1e-3 * radius
     travel = overlap + 2 * ph.jkr_pulloff_distance(contact.gamma, r_eff, contact.e_eff)
-    deck = lammps.render_pulloff(kind, contact, radius, density, speed,
-                                 dt=0.05 * rayleigh_time, overlap=overlap, travel=travel)
+    return {"overlap": overlap, "travel": travel, "speed": 1e-4}
+
+
+def _pulloff_plan(engine: str):
+    return _jkr_pulloff_plan if engine == "lammps" else template(engine).pulloff_plan
+
+
+def measure_pulloff(profile: EngineProfile, kind: str, contact: Contact, radius: float,
+                    density: float, rayleigh_time: float, speed: float | None = None) -> float:
+    """Largest attractive force (N) while two touching spheres (pp) or a sphere and the
+    plate (pw) are pulled apart quasi-statically at ``speed`` (m/s): the pull-off force.
+
+    Where the pull starts and how far and fast it goes is the engine's cohesion law's
+    (LAMMPS JKR: 1e-4 m/s through 2δ_c; LIGGGHTS SJKR: ``liggghts.pulloff_plan``); a
+    ``speed`` given overrides the plan's.
+    """
+    dt = 0.05 * rayleigh_time
+    plan = _pulloff_plan(profile.engine)(kind, contact, radius, density, dt)
+    deck = template(profile.engine).render_pulloff(
+        kind, contact, radius, density, speed or plan["speed"], dt=dt,
+        overlap=plan["overlap"], travel=plan["travel"])
     text = run_scratch(profile, deck)
     forces = [row[1] for row in lammps.thermo_rows(text, 2)]
     if not forces:

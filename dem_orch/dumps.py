@@ -33,6 +33,17 @@ class Frame:
     def to_frame(self) -> pd.DataFrame:
         return pd.DataFrame(self.columns)
 
+    def to_dump(self) -> str:
+        """This frame as LAMMPS ``dump custom`` text (fixed boundaries, 7 digits)."""
+        names = list(self.columns)
+        head = [f"ITEM: TIMESTEP\n{self.step}\nITEM: NUMBER OF ATOMS\n{len(self)}\n"
+                "ITEM: BOX BOUNDS ff ff ff\n"]
+        head += [f"{lo:.7g} {hi:.7g}\n" for lo, hi in self.box]
+        head.append("ITEM: ATOMS " + " ".join(names) + "\n")
+        table = np.column_stack([self.columns[n] for n in names]) if names else np.empty((0, 0))
+        body = "".join(" ".join(f"{v:.7g}" for v in row) + "\n" for row in table)
+        return "".join(head) + body
+
 
 def iter_frames(path: Path) -> Iterator[Frame]:
     """Frames of a dump file, in file order. A truncated last frame (a run killed while

@@ -25,7 +25,12 @@ class EngineError(DemOrchError):
     """The engine ran and failed; the message quotes the engine's own ERROR line."""
 
     exit_code = 4
+    output = ""     # the engine's screen output, when it ran
 
 
 class RunUnstable(EngineError):
     """The run finished but its result cannot be trusted (lost grains, NaN, runaway energy)."""
+
+
+class RunIncomplete(EngineError):
+    """The run reached its simulated-time cap before the stage's end criterion."""

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import ctypes
+import signal
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -14,21 +17,45 @@ from .engines.profiles import EngineProfile
 from .errors import EngineError, EngineNotFound
 
 
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent() -> None:
+    """In the child, before exec: have the kernel kill the engine if dem-run dies (even by
+    SIGKILL), so no orphaned engine keeps writing into a run directory that a later
+    invocation resumes."""
+    if sys.platform.startswith("linux"):
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+
+
+def _exit_reason(code: int) -> str:
+    if code < 0:
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f"signal {-code}"
+        return f"killed by {name}"
+    return f"exit code {code}"
+
+
 def run_engine(profile: EngineProfile, deck_path: Path, *, total_time: float | None = None,
                progress: Callable[[float], None] | None = None,
-               timeout: float | None = None) -> tuple[str, float]:
+               timeout: float | None = None, log: str = "log.lammps") -> tuple[str, float]:
     """Run the engine on ``deck_path`` in its directory; returns (screen output, wall s).
 
-    ``progress`` receives the simulated time of each thermo row. A non-zero exit or an ERROR
-    line raises EngineError quoting the engine's message and the log's path.
+    ``progress`` receives the simulated time of each thermo row; ``timeout`` caps the wall
+    time (s). A non-zero exit or an ERROR line raises EngineError quoting the engine's
+    message and the log's path, with the screen output in its ``output`` attribute. On any
+    interruption (Ctrl-C included) the engine is stopped before the exception propagates.
     """
     cwd = deck_path.parent
-    cmd = lammps.command(profile, deck_path.name)
+    cmd = lammps.command(profile, deck_path.name, log)
     t0 = time.perf_counter()
     lines: list[str] = []
     try:
         proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, text=True, bufsize=1)
+                                stdin=subprocess.DEVNULL, text=True, bufsize=1,
+                                preexec_fn=_die_with_parent)
     except OSError as exc:
         raise EngineNotFound(f"cannot start {profile.executable}: {exc.strerror}; "
                              "reinstall the engine or pick another with --engine") from None
@@ -43,7 +70,8 @@ def run_engine(profile: EngineProfile, deck_path: Path, *, total_time: float | N
             if timeout and time.perf_counter() - t0 > timeout:
                 proc.kill()
                 raise EngineError(f"{profile.engine} exceeded its wall-time cap of "
-                                  f"{timeout:.0f} s; log: {cwd / 'log.lammps'}")
+                                  f"{timeout:.0f} s; raise the cap or lower the fidelity; "
+                                  f"log: {cwd / log}")
         proc.wait()
     except BaseException:
         if proc.poll() is None:
@@ -54,11 +82,13 @@ def run_engine(profile: EngineProfile, deck_path: Path, *, total_time: float | N
                 proc.kill()
         raise
     text = "".join(lines)
-    (cwd / "screen.txt").write_text(text)
+    (cwd / (Path(log).stem + ".screen")).write_text(text)
     err = lammps.engine_error(text)
     if err or proc.returncode != 0:
-        raise EngineError(f"{profile.engine} failed: {err or f'exit code {proc.returncode}'}"
-                          f"; log: {cwd / 'log.lammps'}")
+        exc = EngineError(f"{profile.engine} failed: {err or _exit_reason(proc.returncode)}"
+                          f"; log: {cwd / log}")
+        exc.output = text
+        raise exc
     return text, time.perf_counter() - t0
 
 

@@ -9,6 +9,10 @@ from .errors import InputError
 from .mixes import _read_toml
 from .paths import CASES
 
+#: Wall element size, m. By the chord bound h²/(24 r²) it keeps the faceted area within 1 % on
+#: any wall of radius 20 mm or more: the 30 mm top of the half-size test cone and up.
+DEFAULT_MESH_SIZE = 0.01
+
 
 @dataclass(frozen=True)
 class Fidelity:
@@ -18,6 +22,8 @@ class Fidelity:
     shear_modulus  model shear modulus of the particles, Pa (stiffness reduction; T_R ∝ 1/√G)
     dt_fraction    timestep as a fraction of the Rayleigh time of the smallest sphere
     dump_interval  simulated seconds between frames written for the metrics
+    mesh_size      element size of the wall meshes, m (see dem_orch.meshes for its relation
+                   to the area error of a curved wall)
     """
 
     name: str
@@ -25,6 +31,7 @@ class Fidelity:
     shear_modulus: float
     dt_fraction: float
     dump_interval: float
+    mesh_size: float = DEFAULT_MESH_SIZE
 
     def __post_init__(self) -> None:
         def check(field_: str, ok: bool, allowed: str) -> None:
@@ -38,6 +45,7 @@ class Fidelity:
         # Beyond one Rayleigh time the explicit integration of a Hertz contact diverges.
         check("dt_fraction", 0 < self.dt_fraction <= 1.0, "0 < dt_fraction <= 1")
         check("dump_interval", 1e-4 <= self.dump_interval <= 1.0, "1e-4 <= dump_interval <= 1 s")
+        check("mesh_size", self.mesh_size > 0, "mesh_size > 0 m")
 
     def replace(self, **changes) -> "Fidelity":
         return Fidelity(**(asdict(self) | changes))

@@ -109,6 +109,58 @@ def jkr_pulloff_distance(gamma_engine: float, r_eff: float, e_eff: float) -> flo
     return (3 * math.pi ** 2 / 16) ** (1 / 3) * (r_eff * gamma_engine ** 2 / e_eff ** 2) ** (1 / 3)
 
 
+# --- LIGGGHTS simplified JKR (cohesion sjkr) -------------------------------------------
+# SJKR adds an attraction k·A to the Hertz force while the bodies overlap, A the area of the
+# circle where the two surfaces cross. It has no neck: the force ends with the overlap.
+
+def sjkr_contact_area(r_eff: float, overlap: float) -> float:
+    """Area (m²) SJKR multiplies its energy density by, A = 2πR*δ: the overlap circle to
+    first order in δ/R (exactly π(2Rδ − δ²) on a flat wall, π(Rδ − δ²/4) for two equal
+    spheres; at the overlaps that set the pull-off force, δ/R ≈ 1e-3, the difference is
+    below 0.1 %)."""
+    return 2 * math.pi * r_eff * overlap
+
+
+def sjkr_peak_overlap(k: float, r_eff: float, e_eff: float) -> float:
+    """Overlap (m) at which Hertz repulsion minus SJKR attraction is most attractive:
+    d/dδ [2πkR*δ − (4/3)E*√R* δ^(3/2)] = 0 gives δ_m = (πk√R*/E*)², k in J/m³."""
+    return (math.pi * k * math.sqrt(r_eff) / e_eff) ** 2
+
+
+def sjkr_pulloff_force(k: float, r_eff: float, e_eff: float) -> float:
+    """Pull-off force (N) of a Hertz + SJKR contact: the largest net attraction met while
+    it is opened quasi-statically, at δ_m: F = (2/3)πkR*δ_m = (2/3)π³k³R*²/E*²."""
+    return 2 * math.pi ** 3 * k ** 3 * r_eff ** 2 / (3 * e_eff ** 2)
+
+
+def sjkr_cohesion_energy_density(gamma_study: float, r_eff: float, e_eff: float) -> float:
+    """LIGGGHTS ``cohesionEnergyDensity`` k (J/m³) from the study's surface energy γ (J/m²).
+
+    Matched quantity: the pull-off force. k is chosen so that the largest net attraction of
+    a Hertz + SJKR contact opened slowly (``sjkr_pulloff_force``) equals the study's
+    F = 1.5·π·γ·R* (``pulloff_force``, the force its tilted-plate tests measured):
+    k = (3F·E*²/(2π³R*²))^(1/3).
+
+    Assumptions: the match holds at one R* and E*, those of the pair passed in: give the
+    representative grain (volume-mean diameter of the scaled size distribution; R*_pp = R/2,
+    R*_pw = R) and the model modulus. SJKR's pull-off grows as k³R*², the study's as γR*,
+    so one k per type pair gives a grain of radius R (R/R_ref) times the study's force
+    (0.38× for the smallest, 1.28× for the largest grain of the study's sizes). k grows as
+    E*^(2/3): it must follow the fidelity's model modulus. Damping is left out: it is
+    proportional to the separation speed, nil in a quasi-static pull-off.
+    """
+    force = pulloff_force(gamma_study, r_eff, "study")
+    return (1.5 * force * e_eff ** 2 / (math.pi ** 3 * r_eff ** 2)) ** (1 / 3)
+
+
+def hertz_damping_coefficient(restitution: float, e_eff: float, r_eff: float,
+                              overlap: float, m_eff: float) -> float:
+    """Normal damping coefficient (N·s/m) of the Hertz–Mindlin (EDEM, LIGGGHTS ``hertz``)
+    form at an overlap (m): γ_n = 2√(5/6)|β(e)|√(S_n m*), β from the restitution typed in."""
+    s_n = hertz_normal_stiffness(e_eff, r_eff, overlap)
+    return 2 * math.sqrt(5 / 6) * abs(tsuji_beta(restitution)) * math.sqrt(s_n * m_eff)
+
+
 # --- wall and rolling inputs -----------------------------------------------------------
 
 def wall_modulus_input(e_eff_target: float, poisson: float, formula: str) -> float:
@@ -132,6 +184,18 @@ def rolling_friction_input(mu_r: float, r_i: float, r_eff: float) -> float:
     LAMMPS limits the rolling torque to R*·μ_roll·F_n, so μ_roll = μ_r·R_i/R*: 2μ_r for two
     equal spheres, μ_r against a flat wall (R* = R_i)."""
     return mu_r * r_i / r_eff
+
+
+def epsd2_rolling_friction_input(mu_r: float, r_i: float, r_eff: float) -> float:
+    """LIGGGHTS ``rolling_friction epsd2`` coefficientRollingFriction for the study's
+    constant torque μ_r·F_n·R_i.
+
+    epsd2 is an elastic–plastic rolling spring (stiffness k_t·R*², derived by the engine
+    from the tangential stiffness, so it needs no input of its own) whose torque is capped
+    at μ_roll·|F_n|·R*, R* = R_i on a wall. Once rolling, the torque is the cap: the same cap
+    as LAMMPS ``rolling sds``, hence the same mapping μ_roll = μ_r·R_i/R* (2μ_r between equal
+    spheres, μ_r on a wall)."""
+    return rolling_friction_input(mu_r, r_i, r_eff)
 
 
 ROLLING_REFERENCE_OVERLAP = 0.01

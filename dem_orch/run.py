@@ -7,6 +7,7 @@ import fcntl
 import hashlib
 import json
 import os
+import re
 import time
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
@@ -22,7 +23,7 @@ from .dumps import read_frames
 from .engines import lammps
 from .engines.deck import templates_digest
 from .engines.profiles import EngineProfile
-from .errors import EngineError, RunUnstable
+from .errors import EngineError, RunIncomplete, RunUnstable
 from .execute import run_engine
 from .experiments import for_mix
 from .fidelity import Fidelity
@@ -112,7 +113,11 @@ def run_slump(case: Case, root: Path, force: bool = False, progress: bool = True
         _status(directory, "running")
         write_atomic(directory / "state.json", json.dumps(case.state(), indent=1))
         try:
-            metrics = _execute(case, directory)
+            metrics = _execute(case, directory, resume=not force)
+        except KeyboardInterrupt:
+            _status(directory, "interrupted", error="stopped by the user; the next "
+                    "invocation resumes from the last restart file")
+            raise
         except BaseException as exc:
             _status(directory, "failed", error=str(exc) or type(exc).__name__)
             raise
@@ -122,28 +127,82 @@ def run_slump(case: Case, root: Path, force: bool = False, progress: bool = True
         return metrics
 
 
-def _execute(case: Case, directory: Path) -> dict:
+def find_resumes(directory: Path) -> list[lammps.Resume]:
+    """Restart points of a killed run, most advanced first. The newest file may be half
+    written (killed while writing), so the older ones stay candidates."""
+    found = []
+    lift_file = directory / lammps.LIFT_STEP_FILE
+    lift_step = int(float(lift_file.read_text())) if lift_file.exists() else None
+    for path in directory.glob(f"{lammps.RESTART_PREFIX}*.restart"):
+        stage, step = path.name[len(lammps.RESTART_PREFIX):].split(".")[:2]
+        if stage == "lift" and lift_step is None:
+            continue
+        found.append(lammps.Resume(path.name, stage, int(step),
+                                   lift_step if stage == "lift" else None))
+    return sorted(found, key=lambda r: r.step, reverse=True)
+
+
+#: restart files kept while running: the newest may be half written when the run is killed
+RESTARTS_KEPT = 2
+
+
+def prune_restarts(directory: Path) -> None:
+    """Delete all but the newest restart files of a running case."""
+    points = find_resumes(directory)
+    for point in points[RESTARTS_KEPT:]:
+        (directory / point.file).unlink(missing_ok=True)
+
+
+def clear_restarts(directory: Path) -> None:
+    for path in directory.glob(f"{lammps.RESTART_PREFIX}*.restart"):
+        path.unlink()
+    (directory / lammps.LIFT_STEP_FILE).unlink(missing_ok=True)
+
+
+def _truncate_frames(path: Path, last_step: int) -> None:
+    """Keep only the frames up to ``last_step``: the resumed engine appends the rest."""
+    kept = [f for f in read_frames(path) if f.step <= last_step] if path.exists() else []
+    write_atomic(path, "".join(f.to_dump() for f in kept))
+
+
+def _execute(case: Case, directory: Path, resume: bool = True) -> dict:
     cal = calibrate_case(case)
     write_atomic(directory / "calibration.json", json.dumps(cal, indent=1))
-    deck = lammps.render_slump(case.mix, case.scene, case.fidelity, case.profile, case.glass,
-                               case.steel, case.psd, case.seed,
-                               {k: v["input"] for k, v in cal.items()})
-    for stale in ("frames.dump", "final.dump"):
-        (directory / stale).unlink(missing_ok=True)
-    deck_path = deck.write(directory)
-    total = deck.meta["simulated_time_cap"]
-    bar = tqdm(total=round(total, 2), unit="s sim", desc=f"{case.mix.name} slump",
-               bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} s "
-                          "[{elapsed}<{remaining}]", leave=False, disable=None)
-
-    def advance(t: float) -> None:
-        bar.update(max(0.0, min(t, total) - bar.n))
-
-    try:
-        text, engine_time = run_engine(case.profile, deck_path, total_time=total,
-                                       progress=advance)
-    finally:
-        bar.close()
+    inputs = {k: v["input"] for k, v in cal.items()}
+    (directory / "final.dump").unlink(missing_ok=True)
+    candidates = find_resumes(directory) if resume else []
+    if not resume:
+        clear_restarts(directory)
+    attempts = [*candidates, None]
+    engine_time = 0.0
+    for point in attempts:
+        deck = lammps.render_slump(case.mix, case.scene, case.fidelity, case.profile, case.glass,
+                                   case.steel, case.psd, case.seed, inputs, point)
+        if point is None:
+            (directory / "frames.dump").unlink(missing_ok=True)
+            (directory / lammps.LIFT_STEP_FILE).unlink(missing_ok=True)
+        elif point.stage == "lift":
+            _truncate_frames(directory / "frames.dump", point.step)
+        else:
+            (directory / "frames.dump").unlink(missing_ok=True)
+        log = "log.lammps" if point is None else f"log.resume-{point.step}.lammps"
+        deck_path = deck.write(directory)
+        try:
+            text, seconds = _run_with_progress(case, deck, deck_path, log,
+                                               start=0.0 if point is None else
+                                               point.step * deck.meta["dt"])
+        except EngineError as exc:
+            # A half-written restart fails while being read, before the first thermo row:
+            # fall back to the next older point rather than lose the run.
+            if point is not None and "DEMORCH_STAGE" not in exc.output \
+                    and lammps.progress_rows(exc.output) == 0:
+                (directory / point.file).unlink(missing_ok=True)
+                continue
+            raise
+        engine_time += seconds
+        resumed_from = None if point is None else {"stage": point.stage, "step": point.step}
+        break
+    _check_complete(case, deck, text, directory, log)
     frames = read_frames(directory / "frames.dump")
     final = read_frames(directory / "final.dump")
     if not frames or not final:
@@ -152,6 +211,7 @@ def _execute(case: Case, directory: Path) -> dict:
     if final[-1].step != frames[-1].step:
         frames.append(final[-1])
     _check_stable(frames, directory)
+    clear_restarts(directory)
     dt = deck.meta["dt"]
     step0 = frames[0].step
     s = case.scene
@@ -173,11 +233,49 @@ def _execute(case: Case, directory: Path) -> dict:
         "lost_grains": n0 - len(frames[-1]), "dt": dt,
         "rayleigh_time": deck.meta["rayleigh_time"],
         "simulated_time": frames[-1].step * dt, "engine_time": engine_time,
+        "resumed_from": resumed_from,
         "initial_top": float(s.cone_height - curve["slump"].iloc[0]),
         "size_fractions_target": list(psd_scaled.volume_fractions),
         "size_fractions_achieved": class_volume_fractions(frames[0]["radius"], psd_scaled),
         "restitution_measured": {k: v["measured"] for k, v in cal.items()},
         "run_dir": str(directory), "dem_orch": __version__}
+
+
+def _run_with_progress(case: Case, deck, deck_path: Path, log: str, start: float):
+    total = deck.meta["simulated_time_cap"]
+    bar = tqdm(total=round(total, 2), initial=round(start, 2), unit="s sim",
+               desc=f"{case.mix.name} {case.scene.kind}",
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} s "
+                          "[{elapsed}<{remaining}]", leave=False, disable=None)
+
+    def advance(t: float) -> None:
+        bar.update(max(0.0, min(t, total) - bar.n))
+        prune_restarts(deck_path.parent)
+
+    try:
+        return run_engine(case.profile, deck_path, total_time=total, progress=advance, log=log)
+    finally:
+        bar.close()
+
+
+def _check_complete(case: Case, deck, text: str, directory: Path, log: str) -> None:
+    """A stage that hit its time cap instead of coming to rest yields no metrics."""
+    s = case.scene
+    log = directory / log
+    m = re.search(r"^DEMORCH_FILL_END (\d+)", text, re.M)
+    if m and int(m.group(1)) >= deck.meta["fill_steps"]:
+        raise RunIncomplete(f"the fill was still moving at its cap of {s.fill_max_time} s "
+                            f"(rest: rms speed < {s.rest_speed} m/s); raise [filling] max_time "
+                            f"in the scene; log: {log}")
+    m = re.search(r"^DEMORCH_END (\d+)", text, re.M)
+    lift_file = directory / lammps.LIFT_STEP_FILE
+    if not m or not lift_file.exists():
+        raise EngineError(f"{case.profile.engine} ended before the end of the flow stage; "
+                          f"log: {log}")
+    if int(m.group(1)) - int(float(lift_file.read_text())) >= deck.meta["flow_steps"]:
+        raise RunIncomplete(f"the heap was still moving {s.rest_max_time} s after the lift "
+                            f"started (rest: rms speed < {s.rest_speed} m/s); raise [rest] "
+                            f"max_time in the scene; log: {log}")
 
 
 def _check_stable(frames, directory: Path) -> None:

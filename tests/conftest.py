@@ -1,12 +1,19 @@
-import shutil
-
 import pytest
+
+from dem_orch.engines.profiles import INSTALL_HINT, find_engines
 
 
 def pytest_collection_modifyitems(config, items):
-    if shutil.which("lmp"):
-        return
-    skip = pytest.mark.skip(reason="no lmp on PATH: install with `apt-get install lammps`")
+    """Skip ``@pytest.mark.engine(name)`` tests (name defaults to "lammps") on machines
+    without that engine."""
+    present: dict[str, bool] = {}
     for item in items:
-        if "engine" in item.keywords:
-            item.add_marker(skip)
+        mark = item.get_closest_marker("engine")
+        if mark is None:
+            continue
+        engine = mark.args[0] if mark.args else "lammps"
+        if engine not in present:
+            present[engine] = bool(find_engines(engine))
+        if not present[engine]:
+            item.add_marker(pytest.mark.skip(
+                reason=f"no {engine} executable found: {INSTALL_HINT[engine]}"))

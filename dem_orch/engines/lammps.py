@@ -17,6 +17,10 @@ from .profiles import EngineProfile
 
 #: per-atom columns the slump metrics read; nothing else is dumped.
 DUMP_COLUMNS = ("x", "y", "z", "radius", "vz")
+#: restart files are <prefix><stage>.<step>.restart in the run directory
+RESTART_PREFIX = "restart-"
+#: the step the lift started on, written by the engine when it starts the lift
+LIFT_STEP_FILE = "lift_step.txt"
 
 
 @dataclass(frozen=True)
@@ -79,6 +83,17 @@ def contacts(mix: Mix, glass: Material, steel: Material, fidelity: Fidelity,
     return out
 
 
+@dataclass(frozen=True)
+class Resume:
+    """Where a killed slump run picks up: a restart file written at ``step`` of ``stage``
+    ("fill" or "lift"); ``lift_step`` is the step the lift started on (lift stage only)."""
+
+    file: str
+    stage: str
+    step: int
+    lift_step: int | None = None
+
+
 def slump_numerics(scene: SlumpScene, fidelity: Fidelity, glass: Material,
                    psd: SizeDistribution) -> dict:
     """Timestep, skin and step counts of a slump deck."""
@@ -88,13 +103,15 @@ def slump_numerics(scene: SlumpScene, fidelity: Fidelity, glass: Material,
             "dump_every": max(1, round(fidelity.dump_interval / dt)),
             "check_every": max(1, round(scene.rest_check_interval / dt)),
             "thermo_every": max(1, round(scene.rest_check_interval / dt)),
+            "restart_every": max(1, round(scene.checkpoint_interval / dt)),
             "rayleigh_time": dt / fidelity.dt_fraction}
 
 
 def render_slump(mix: Mix, scene: SlumpScene, fidelity: Fidelity, profile: EngineProfile,
                  glass: Material, steel: Material, psd: SizeDistribution, seed: int,
-                 damping_input: dict[str, float]) -> Deck:
-    """The slump deck: a pure function of its arguments (the packing is seeded)."""
+                 damping_input: dict[str, float], resume: Resume | None = None) -> Deck:
+    """The slump deck: a pure function of its arguments (the packing is seeded). With
+    ``resume`` the deck continues a killed run from its restart file instead."""
     psd = psd.scaled(fidelity.size_scale)
     column, solid = scene.filling_column(psd)
     packing = place(column, psd, solid, seed)
@@ -107,20 +124,26 @@ def render_slump(mix: Mix, scene: SlumpScene, fidelity: Fidelity, profile: Engin
              }
     fill_steps = math.ceil(scene.fill_max_time / dt)
     settle_steps = math.ceil(scene.settle_after_strike / dt)
-    stages = {"fill_steps": fill_steps, "settle_steps": settle_steps,
-              "flow_steps": math.ceil(scene.rest_max_time / dt),
-              "fill_cap_time": (fill_steps + settle_steps) * dt,
+    flow_steps = math.ceil(scene.rest_max_time / dt)
+    lifting = resume is not None and resume.stage == "lift"
+    lift_step = resume.lift_step if lifting else fill_steps + settle_steps
+    stages = {"fill_steps": fill_steps, "settle_steps": settle_steps, "flow_steps": flow_steps,
+              "lift_step": lift_step, "appending": lifting,
+              "flow_run": f"{lift_step + flow_steps} upto" if lifting else str(flow_steps),
               "funnel_top": column.sections[1][1], "collar_top": column.z_top}
     ctx = {"mix": mix, "scene": scene, "fidelity": fidelity, "profile": profile,
            "pp": contacts(mix, glass, steel, fidelity, psd, profile, damping_input)["pp"],
            "pw": contacts(mix, glass, steel, fidelity, psd, profile, damping_input)["pw"],
            "numerics": num, "stages": stages, "dump_columns": DUMP_COLUMNS,
+           "resume": resume,
            "files": {"packing": "packing.data", "frames": "frames.dump",
-                     "final": "final.dump"}}
+                     "final": "final.dump", "lift_step": LIFT_STEP_FILE,
+                     "restart_prefix": RESTART_PREFIX}}
     text = environment("lammps").get_template("slump.in.j2").render(ctx)
     meta = {"dt": dt, "rayleigh_time": num["rayleigh_time"], "particles_placed":
             len(packing.radii), "placed_volume_fractions": packing.volume_fractions(),
-            "simulated_time_cap": (fill_steps + settle_steps + stages["flow_steps"]) * dt,
+            "simulated_time_cap": (fill_steps + settle_steps + flow_steps) * dt,
+            "fill_steps": fill_steps, "flow_steps": flow_steps,
             "psd": {"diameters": list(psd.diameters),
                     "volume_fractions": list(psd.volume_fractions)}}
     return Deck("slump.in", text, files, meta)
@@ -183,6 +206,11 @@ def thermo_rows(text: str, ncols: int) -> list[list[float]]:
 def command(profile: EngineProfile, deck: str, log: str = "log.lammps") -> list[str]:
     """The command line that runs ``deck`` in the current directory."""
     return [profile.executable, "-in", deck, "-log", log, "-nocite"]
+
+
+def progress_rows(text: str) -> int:
+    """How many thermo rows of a slump run ``text`` holds (0: it failed while setting up)."""
+    return sum(progress_time(line) is not None for line in text.splitlines())
 
 
 _STAGE = re.compile(r"^DEMORCH_STAGE (\w+)")

@@ -7,7 +7,7 @@ import os
 import re
 import shutil
 import subprocess
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import date, datetime
 
 from ..errors import EngineNotFound, InputError
@@ -29,23 +29,63 @@ class Capabilities:
     wall_modulus: str
 
 
+@dataclass(frozen=True)
+class GranCapabilities:
+    """What a LIGGGHTS build can do, as measured on the builds named in ``seen``.
+
+    damping               what the hertz model's damping is set by (calibrated like LAMMPS')
+    hard_particles_above  Young's modulus (Pa) above which the build refuses a material
+                          unless ``hard_particles yes`` is given
+    soft_particles_below  Young's modulus (Pa) below which it needs ``soft_particles yes``
+    cohesion, rolling     cohesion and rolling-friction models of ``pair gran`` in this build
+    mesh_walls            whether STL walls (``fix mesh/surface`` + ``fix wall/gran … mesh``,
+                          moved by ``fix move/mesh``) are compiled in
+
+    The last three are read from the build's own style list at run time.
+    """
+
+    seen: str
+    damping: str
+    hard_particles_above: float
+    soft_particles_below: float
+    cohesion: tuple[str, ...] = ()
+    rolling: tuple[str, ...] = ()
+    mesh_walls: bool = False
+
+
 # Keyed by the first release date each row applies from. 2021: tsuji+JKR is accepted but JKR
 # walls give KE = -nan at the first wall contact, and the wall modulus is E/(2(1-ν)).
 # 2025: tsuji and coeff_restitution are refused with JKR/DMT; walls follow the docs.
-CAPABILITIES: dict[str, list[tuple[date, Capabilities]]] = {
+# LIGGGHTS prints no release date, so its rows are keyed by version number. 3.8.0 checks E
+# against 5e6–1e9 Pa in SI units (its own ERROR names the override commands).
+CAPABILITIES: dict[str, list[tuple]] = {
     "lammps": [
         (date(2020, 1, 1), Capabilities("LAMMPS 29 Sep 2021 update 2 (Debian)", "tsuji",
                                         "dmt", "2(1-nu)")),
         (date(2023, 1, 1), Capabilities("LAMMPS 22 Jul 2025 update 4 (PyPI)", "viscoelastic",
                                         "jkr", "2(1-nu^2)")),
     ],
+    "liggghts": [
+        ((3, 8, 0), GranCapabilities("LIGGGHTS-PUBLIC 3.8.0 (Debian)", "coefficientRestitution",
+                                     1e9, 5e6)),
+    ],
 }
 
 REQUIRED_STYLES = {"lammps": {"pair": {"granular"},
-                              "fix": {"wall/gran", "wall/gran/region", "halt", "nve/sphere"}}}
+                              "fix": {"wall/gran", "wall/gran/region", "halt", "nve/sphere"}},
+                   "liggghts": {"pair": {"gran"}, "normal": {"hertz"},
+                                "tangential": {"history"}, "cohesion": {"sjkr"},
+                                "rolling": {"epsd2"},
+                                "fix": {"wall/gran", "nve/sphere", "property/global", "move"}}}
 
-EXECUTABLES = {"lammps": ("lmp", "lmp_serial", "lmp_mpi")}
-ENV_OVERRIDE = {"lammps": "DEM_ORCH_LMP"}
+#: styles a LIGGGHTS build needs for STL walls that can move.
+MESH_WALL_FIXES = {"mesh/surface", "wall/gran", "move/mesh"}
+
+EXECUTABLES = {"lammps": ("lmp", "lmp_serial", "lmp_mpi"), "liggghts": ("liggghts",)}
+ENV_OVERRIDE = {"lammps": "DEM_ORCH_LMP", "liggghts": "DEM_ORCH_LIGGGHTS"}
+INSTALL_HINT = {"lammps": "install it with `apt-get install lammps`",
+                "liggghts": "install it with `apt-get install liggghts`"}
+OLDEST = {"lammps": "LAMMPS 2021", "liggghts": "LIGGGHTS 3.8.0"}
 #: project-local environments where setup.sh puts pip-only builds, searched after PATH
 LOCAL_BUILDS = {"lammps": (ROOT / ".venv-lammps" / "bin" / "lmp",)}
 
@@ -57,13 +97,16 @@ class EngineProfile:
     engine: str
     executable: str
     version: str
-    released: date
+    released: date | None      # None: the build prints no date (LIGGGHTS), see ``key``
     styles: dict = field(compare=False, repr=False)
     capabilities: Capabilities
 
     @property
     def key(self) -> str:
-        """A short, filename-safe identity of engine and build, e.g. ``lammps-20210929u2``."""
+        """A short, filename-safe identity of engine and build, e.g. ``lammps-20210929u2``
+        or ``liggghts-3.8.0``."""
+        if self.released is None:
+            return f"{self.engine}-{_version_number(self.version)}"
         return f"{self.engine}-{self.released:%Y%m%d}" + _update_suffix(self.version)
 
     def describe(self) -> str:
@@ -71,7 +114,8 @@ class EngineProfile:
 
     def as_dict(self) -> dict:
         return {"engine": self.engine, "executable": self.executable, "version": self.version,
-                "released": self.released.isoformat(), "capabilities": vars(self.capabilities)}
+                "released": self.released.isoformat() if self.released else None,
+                "capabilities": vars(self.capabilities)}
 
 
 def _update_suffix(version: str) -> str:
@@ -79,7 +123,28 @@ def _update_suffix(version: str) -> str:
     return f"u{m.group(1)}" if m else ""
 
 
+def _version_number(version: str) -> str:
+    m = re.search(r"\d+(?:\.\d+)+", version)
+    return m.group(0) if m else re.sub(r"[^0-9A-Za-z.]+", "", version)
+
+
 _VERSION = re.compile(r"Simulator\s*-\s*(\d{1,2} \w{3} \d{4})(?:\s*-\s*(Update \d+))?")
+
+
+def _style_sections(text: str, header: str) -> dict[str, set]:
+    """Style names under each ``* <Kind> …`` heading of a ``-h`` listing, keyed by kind."""
+    styles: dict[str, set] = {}
+    current = None
+    for line in text.splitlines():
+        h = re.match(header, line)
+        if h:
+            current = h.group(1).split()[0].lower()
+            styles[current] = set()
+        elif current and line.strip() and not line.startswith(("*", "-")):
+            styles[current].update(line.split())
+        elif current and not line.strip() and styles[current]:
+            current = None
+    return styles
 
 
 def _parse_lammps_help(text: str) -> tuple[str, date, dict]:
@@ -88,25 +153,51 @@ def _parse_lammps_help(text: str) -> tuple[str, date, dict]:
         raise EngineNotFound("cannot read a LAMMPS version from `lmp -h`; is this LAMMPS?")
     released = datetime.strptime(m.group(1), "%d %b %Y").date()
     version = m.group(1) + (f" {m.group(2).lower()}" if m.group(2) else "")
-    styles: dict[str, set] = {}
-    current = None
-    for line in text.splitlines():
-        h = re.match(r"\* (\w[\w ]*?) styles", line)
-        if h:
-            current = h.group(1).split()[0].lower()
-            styles[current] = set()
-        elif current and line.strip() and not line.startswith(("*", "-")):
-            styles[current].update(line.split())
-        elif current and not line.strip() and styles[current]:
-            current = None
-    return version, released, styles
+    return version, released, _style_sections(text, r"\* (\w[\w ]*?) styles")
 
 
-def capabilities_for(engine: str, released: date) -> Capabilities:
+# e.g. "LIGGGHTS (Version LIGGGHTS-PUBLIC 3.8.0, compiled 2022-01-26-19:42:32 by buildd, …)"
+_LIGGGHTS_VERSION = re.compile(r"LIGGGHTS \(Version (LIGGGHTS-[\w-]+ \d+(?:\.\d+)+)")
+
+
+def _parse_liggghts_help(text: str) -> tuple[str, tuple[int, ...], dict]:
+    """Version string, version number and style lists from ``liggghts -h``. Its headings
+    are "* Fix styles" and "* Cohesion models for pair gran:" (models keyed by first word)."""
+    m = _LIGGGHTS_VERSION.search(text)
+    if not m:
+        raise EngineNotFound("cannot read a LIGGGHTS version from `liggghts -h`; is this "
+                             "LIGGGHTS?")
+    version = m.group(1)
+    number = tuple(int(p) for p in _version_number(version).split("."))
+    return version, number, _style_sections(text, r"\* (\w+) (?:styles|models)")
+
+
+def _with_styles(row, styles: dict):
+    """A measured row completed with what this build lists (LIGGGHTS rows only)."""
+    if not isinstance(row, GranCapabilities):
+        return row
+    return replace(row, cohesion=tuple(sorted(styles.get("cohesion", ()))),
+                   rolling=tuple(sorted(styles.get("rolling", ()))),
+                   mesh_walls=MESH_WALL_FIXES <= styles.get("fix", set()))
+
+
+def _read_help(engine: str, text: str) -> tuple[str, date | None, object, dict]:
+    """(version, release date or None, the key CAPABILITIES rows compare, styles)."""
+    if engine == "liggghts":
+        version, number, styles = _parse_liggghts_help(text)
+        return version, None, number, styles
+    version, released, styles = _parse_lammps_help(text)
+    return version, released, released, styles
+
+
+def capabilities_for(engine: str, released):
+    """The row of CAPABILITIES for a build: ``released`` is a date (LAMMPS) or a version
+    number tuple (LIGGGHTS)."""
     rows = [c for since, c in CAPABILITIES[engine] if released >= since]
     if not rows:
-        raise EngineNotFound(f"{engine} released {released} is older than any build this "
-                             "toolkit was measured on; install LAMMPS 2021 or newer")
+        shown = ".".join(map(str, released)) if isinstance(released, tuple) else released
+        raise EngineNotFound(f"{engine} {shown} is older than any build this toolkit was "
+                             f"measured on; install {OLDEST[engine]} or newer")
     return rows[-1]
 
 
@@ -118,14 +209,14 @@ def probe(engine: str, executable: str) -> EngineProfile:
     except (OSError, subprocess.TimeoutExpired) as exc:
         raise EngineNotFound(f"cannot run {executable}: {exc}; check the path or reinstall "
                              "the engine") from None
-    version, released, styles = _parse_lammps_help(out.stdout + out.stderr)
+    version, released, since, styles = _read_help(engine, out.stdout + out.stderr)
     for kind, needed in REQUIRED_STYLES[engine].items():
         missing = needed - styles.get(kind, set())
         if missing:
             raise EngineNotFound(f"{executable} ({version}) lacks {kind} styles "
                                  f"{sorted(missing)}; use a build with the GRANULAR package")
-    return EngineProfile(engine, executable, version, released, styles,
-                         capabilities_for(engine, released))
+    caps = _with_styles(capabilities_for(engine, since), styles)
+    return EngineProfile(engine, executable, version, released, styles, caps)
 
 
 def find_engines(engine: str = "lammps") -> list[str]:
@@ -151,11 +242,11 @@ def detect(engine: str = "lammps", executable: str | None = None) -> EngineProfi
     if executable:
         if not shutil.which(executable):
             raise EngineNotFound(f"engine executable {executable!r} not found; give a path "
-                                 "to an installed lmp")
+                                 f"to an installed {EXECUTABLES[engine][0]}")
         return probe(engine, executable)
     found = find_engines(engine)
     if not found:
         raise EngineNotFound(f"no {engine} executable found (looked for "
                              f"{', '.join(EXECUTABLES[engine])} and ${ENV_OVERRIDE[engine]});"
-                             " install it with `apt-get install lammps`")
+                             f" {INSTALL_HINT[engine]}")
     return probe(engine, found[0])

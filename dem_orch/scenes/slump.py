@@ -41,6 +41,7 @@ class SlumpScene:
     axis_radius: float
     upward_speed: float
     impact_speed: float
+    checkpoint_interval: float
 
     kind = "slump"
 
@@ -132,6 +133,7 @@ _SECTIONS = {
     "metrics": {k: k for k in ("body_gap", "spread_directions", "axis_radius",
                                "upward_speed")},
     "calibration": {"impact_speed": "impact_speed"},
+    "output": {"checkpoint_interval": "checkpoint_interval"},
 }
 
 

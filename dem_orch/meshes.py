@@ -1,0 +1,383 @@
+"""Wall meshes of the slump scene: triangulated with gmsh, written as ASCII STL in metres,
+cached by content and checked before use.
+
+LIGGGHTS takes its walls as triangle meshes (``fix mesh/surface``) and reads only ASCII STL,
+whose coordinates it takes as metres. A mesh is made from the scene's geometry, so every
+dimension stays a scene parameter.
+
+Element size and area. A chord of length h on a circle of radius r is shorter than its arc
+by the fraction 1 − sin(θ/2)/(θ/2) ≈ θ²/24, θ = h/r. A mesh of element size h on a wall whose
+smallest radius is r therefore falls short of the curved area by at most about h²/(24 r²)
+(gmsh's meshes measure a third to a half of that, since most edges do not run around the
+axis), and the 1 % area check holds for h ≤ r·√0.24 ≈ 0.49 r; see :func:`max_mesh_size`.
+For the standard cone (r = 50 mm at the top) that is 24 mm, for the half-size test cone
+(30 mm) 14 mm.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import warnings
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Iterator
+
+import meshio
+import numpy as np
+
+from .errors import InputError
+from .mixes import SizeDistribution
+from .scenes.slump import SlumpScene
+
+#: Part of every cache key: bump it whenever a change here changes the triangles written.
+MESHER_VERSION = 1
+#: Largest relative difference between a mesh's area and the analytic surface area.
+AREA_TOLERANCE = 0.01
+#: A triangle whose area is below this × (its longest edge)² is degenerate: its smallest
+#: angle is then under about 2e-6 rad, far below any a mesher produces on purpose, and its
+#: normal is mostly rounding noise.
+DEGENERATE_TOLERANCE = 1e-6
+#: No apparatus of these tests is larger than this (m); a mesh that is, is not in metres.
+MAX_EXTENT = 10.0
+#: Allowed difference between a mesh's bounding box and the expected one, as a fraction of
+#: the expected largest extent. Facets cut inside a curved wall by their sagitta, about three
+#: times the relative area deficit (θ²/8 against θ²/24), so a mesh that passes the area check
+#: stays within 1.5 % of its diameter; a millimetre file is off by a factor of 1000.
+BBOX_TOLERANCE = 0.02
+#: The plate is flat, so its facets are exact at any size and only cost contact checks (a
+#: 3,459-triangle cone made the walls 60-69 % of a LIGGGHTS run, 914 triangles about 40 %).
+#: It is meshed no finer than this many elements along a side.
+PLATE_DIVISIONS = 16
+
+
+@dataclass(frozen=True)
+class Frustum:
+    """Lateral surface of a conical frustum about the z axis, without caps: radius ``r0`` at
+    height ``z0`` to ``r1`` at ``z1`` (m). Equal radii make a cylinder."""
+
+    r0: float
+    z0: float
+    r1: float
+    z1: float
+
+    kind = "frustum"
+
+    @property
+    def area(self) -> float:
+        """π(r0 + r1)·slant, m²."""
+        return frustum_lateral_area(self.r0, self.r1, self.z1 - self.z0)
+
+    @property
+    def bbox(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        r = max(self.r0, self.r1)
+        return (-r, -r, self.z0), (r, r, self.z1)
+
+    @property
+    def min_radius(self) -> float:
+        return min(self.r0, self.r1)
+
+
+@dataclass(frozen=True)
+class Plate:
+    """Square plate of side ``size`` (m) in the plane z = 0, centred on the z axis."""
+
+    size: float
+
+    kind = "plate"
+
+    @property
+    def area(self) -> float:
+        return self.size ** 2
+
+    @property
+    def bbox(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        h = self.size / 2
+        return (-h, -h, 0.0), (h, h, 0.0)
+
+
+Shape = Frustum | Plate
+
+
+@dataclass(frozen=True)
+class MeshReport:
+    """What :func:`check_stl` found: triangle count, total area (m²) and the bounding box
+    as (lowest, highest) corners (m)."""
+
+    path: Path
+    triangles: int
+    area: float
+    bbox: tuple[tuple[float, float, float], tuple[float, float, float]]
+
+
+def frustum_lateral_area(r1: float, r2: float, h: float) -> float:
+    """Lateral area (m²) of a conical frustum with end radii r1, r2 (m) and height h (m):
+    π(r1 + r2)·√(h² + (r1 − r2)²)."""
+    return math.pi * (r1 + r2) * math.hypot(h, r1 - r2)
+
+
+def max_mesh_size(radius: float, tolerance: float = AREA_TOLERANCE) -> float:
+    """Element size (m) at which the chord bound h²/(24 r²) on the area deficit of a curved
+    wall of radius ``radius`` (m) equals ``tolerance``."""
+    return radius * math.sqrt(24 * tolerance)
+
+
+# --- the walls of a scene ---
+
+def cone_shape(scene: SlumpScene) -> Frustum:
+    """The open cone: r_bottom at z = 0 to r_top at z = cone_height."""
+    return Frustum(scene.r_bottom, 0.0, scene.r_top, scene.cone_height)
+
+
+def plate_shape(scene: SlumpScene) -> Plate:
+    return Plate(scene.plate_size)
+
+
+def filling_shapes(scene: SlumpScene, psd: SizeDistribution) -> dict[str, Frustum]:
+    """The funnel above the cone and the collar above the funnel, as the scene fills them.
+
+    ``psd`` is the distribution the grains are placed with (already scaled by the fidelity's
+    size_scale): the collar is at least one largest grain high.
+    """
+    column, _ = scene.filling_column(psd)
+    _, funnel, collar = column.sections
+    out = {"funnel": _section(funnel)}
+    if collar[1] > collar[0]:
+        out["collar"] = _section(collar)
+    return out
+
+
+def _section(section: tuple[float, float, float, float]) -> Frustum:
+    z0, z1, r0, r1 = section
+    return Frustum(r0, z0, r1, z1)
+
+
+def wall_shapes(scene: SlumpScene, psd: SizeDistribution) -> dict[str, Shape]:
+    """Every wall of the slump scene by name: cone, plate, funnel and collar."""
+    return {"cone": cone_shape(scene), "plate": plate_shape(scene)} | filling_shapes(scene, psd)
+
+
+def element_size(shape: Shape, mesh_size: float) -> float:
+    """The element size (m) a wall is meshed with: ``mesh_size``, except that the flat plate
+    is never cut finer than PLATE_DIVISIONS elements a side."""
+    if isinstance(shape, Plate):
+        return max(mesh_size, shape.size / PLATE_DIVISIONS)
+    return mesh_size
+
+
+# --- meshing ---
+
+@contextmanager
+def _gmsh_model(name: str) -> Iterator:
+    import gmsh  # imported here so that reading cached meshes never loads the mesher
+
+    # Not interruptible: gmsh's SIGINT handler can only be installed from the main thread.
+    gmsh.initialize(readConfigFiles=False, interruptible=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.model.add(name)
+        yield gmsh
+    finally:
+        gmsh.finalize()
+
+
+def _mesh_current_model(gmsh, size: float) -> tuple[np.ndarray, np.ndarray]:
+    gmsh.model.occ.synchronize()
+    # One size everywhere: sizes from curvature would refine where the area is already good.
+    gmsh.option.setNumber("Mesh.MeshSizeMin", size)
+    gmsh.option.setNumber("Mesh.MeshSizeMax", size)
+    gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
+    gmsh.model.mesh.generate(2)
+    tags, coords, _ = gmsh.model.mesh.getNodes()
+    _, node_tags = gmsh.model.mesh.getElementsByType(2)  # 2 = 3-node triangle
+    index = np.zeros(int(tags.max()) + 1, dtype=np.int64)
+    index[tags.astype(np.int64)] = np.arange(len(tags))
+    return coords.reshape(-1, 3), index[node_tags.astype(np.int64)].reshape(-1, 3)
+
+
+def mesh_frustum(shape: Frustum, size: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points (n×3, m) and triangles (k×3 point indices) of a frustum's lateral surface with
+    elements of about ``size`` (m), normals towards the axis (where the grains are)."""
+    with _gmsh_model("frustum") as gmsh:
+        occ = gmsh.model.occ
+        line = occ.addLine(occ.addPoint(shape.r0, 0, shape.z0),
+                           occ.addPoint(shape.r1, 0, shape.z1))
+        occ.revolve([(1, line)], 0, 0, 0, 0, 0, 1, 2 * math.pi)
+        points, triangles = _mesh_current_model(gmsh, size)
+    outward = np.column_stack([points[:, 0], points[:, 1], np.zeros(len(points))])
+    return points, _orient(points, triangles, -outward[triangles].mean(axis=1))
+
+
+def mesh_plate(shape: Plate, size: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points and triangles of the square plate with elements of about ``size`` (m), normals
+    up."""
+    with _gmsh_model("plate") as gmsh:
+        h = shape.size / 2
+        gmsh.model.occ.addRectangle(-h, -h, 0, shape.size, shape.size)
+        points, triangles = _mesh_current_model(gmsh, size)
+    points[:, 2] = 0.0  # exactly on the plane: the engine's plate sits at z = 0
+    return points, _orient(points, triangles, np.array([0.0, 0.0, 1.0]))
+
+
+def _orient(points: np.ndarray, triangles: np.ndarray, towards: np.ndarray) -> np.ndarray:
+    """Triangles reordered so that each normal points along ``towards`` (one vector or one per
+    triangle)."""
+    p = points[triangles]
+    normals = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    flip = np.einsum("ij,ij->i", normals, np.broadcast_to(towards, normals.shape)) < 0
+    out = triangles.copy()
+    out[flip] = out[flip][:, [0, 2, 1]]
+    return out
+
+
+def _generate(shape: Shape, size: float) -> tuple[np.ndarray, np.ndarray]:
+    """The one entry to the mesher: every gmsh call goes through here."""
+    if isinstance(shape, Plate):
+        return mesh_plate(shape, size)
+    return mesh_frustum(shape, size)
+
+
+def write_stl(points: np.ndarray, triangles: np.ndarray, path: Path) -> Path:
+    """Write an ASCII STL (coordinates as given, m). Written to a temporary file and renamed,
+    so a killed run never leaves half a mesh in the cache."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    mesh = meshio.Mesh(points, [("triangle", triangles)])
+    meshio.write(tmp, mesh, file_format="stl", binary=False)
+    os.replace(tmp, path)
+    return path
+
+
+# --- cache ---
+
+def _digest(shape: Shape, size: float) -> str:
+    key = {"kind": shape.kind, "shape": asdict(shape), "size": size, "mesher": MESHER_VERSION}
+    return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def wall_meshes(scene: SlumpScene, psd: SizeDistribution, mesh_size: float,
+                directory: Path) -> dict[str, Path]:
+    """ASCII STL files (m) of every wall of ``scene``, by name: "cone", "plate", "funnel" and
+    "collar" if the scene fills one.
+
+    ``psd`` is the distribution grains are placed with (scaled by size_scale); ``mesh_size``
+    the element size, m. Files are named by a hash of the wall's geometry, element size and
+    MESHER_VERSION, so a second call with the same inputs reuses them without meshing. Every
+    file, new or reused, passes :func:`check_stl` against its analytic area and bounding box.
+    """
+    if not (isinstance(mesh_size, (int, float)) and math.isfinite(mesh_size) and mesh_size > 0):
+        raise InputError(f"mesh_size = {mesh_size!r} is out of range; allowed: > 0 m")
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    out = {}
+    for name, shape in wall_shapes(scene, psd).items():
+        size = element_size(shape, mesh_size)
+        path = directory / f"{name}-{_digest(shape, size)}.stl"
+        if not path.exists():
+            write_stl(*_generate(shape, size), path)
+        check_stl(path, expected_area=shape.area, bbox=shape.bbox)
+        out[name] = path
+    return out
+
+
+# --- checking ---
+
+def _read_bytes(path: Path) -> bytes:
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise InputError(f"cannot read mesh {path}: {exc.strerror}") from None
+
+
+def _check_ascii(path: Path, data: bytes) -> None:
+    """Refuse anything but ASCII STL, judged by content: a binary STL may have any name and
+    may even begin with "solid"."""
+    n_binary = int.from_bytes(data[80:84], "little") if len(data) >= 84 else -1
+    sized_as_binary = len(data) == 84 + 50 * n_binary
+    text = data.isascii() and b"\0" not in data
+    if sized_as_binary or not text:
+        raise InputError(f"{path}: binary STL; the engine reads ASCII STL only "
+                         "(write it as ASCII, e.g. meshio binary=False)")
+    if not data.lstrip().startswith(b"solid"):
+        raise InputError(f"{path}: not an ASCII STL file (it does not start with 'solid')")
+
+
+def _read_triangles(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        with warnings.catch_warnings():
+            # meshio first probes every STL as binary; on ASCII text that overflows harmlessly.
+            warnings.simplefilter("ignore", RuntimeWarning)
+            mesh = meshio.read(path, file_format="stl")
+    except (meshio.ReadError, ValueError) as exc:
+        raise InputError(f"{path}: malformed ASCII STL ({exc or 'unreadable facets'})") from None
+    triangles = mesh.get_cells_type("triangle")
+    if len(triangles) == 0:
+        raise InputError(f"{path}: STL without triangles")
+    return np.asarray(mesh.points, dtype=float), triangles
+
+
+def _check_facets(path: Path, points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Triangle areas (m²), after refusing degenerate and duplicate triangles."""
+    p = points[triangles]
+    areas = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    edges = np.linalg.norm(p - np.roll(p, 1, axis=1), axis=2).max(axis=1)
+    degenerate = np.flatnonzero(areas <= DEGENERATE_TOLERANCE * edges ** 2)
+    if len(degenerate):
+        raise InputError(f"{path}: {len(degenerate)} degenerate (zero-area) triangle(s), the "
+                         f"first is facet {degenerate[0] + 1}; re-mesh the wall")
+    # meshio has merged equal vertices, so equal index sets are the same triangle.
+    _, first, counts = np.unique(np.sort(triangles, axis=1), axis=0, return_index=True,
+                                 return_counts=True)
+    if (counts > 1).any():
+        repeated = np.sort(first[counts > 1])
+        raise InputError(f"{path}: {int((counts - 1).sum())} duplicate triangle(s), the first "
+                         f"repeats facet {repeated[0] + 1}; remove the copies")
+    return areas
+
+
+def _check_bbox(path: Path, lo: np.ndarray, hi: np.ndarray, expected) -> None:
+    extent = float((hi - lo).max())
+    if extent > MAX_EXTENT:
+        raise InputError(f"{path}: mesh spans {extent:.4g} m, more than {MAX_EXTENT:g} m; "
+                         "STL coordinates must be metres (was it written in mm?)")
+    if expected is None:
+        return
+    e_lo, e_hi = (np.asarray(c, dtype=float) for c in expected)
+    tol = BBOX_TOLERANCE * float((e_hi - e_lo).max())
+    if np.abs(lo - e_lo).max() > tol or np.abs(hi - e_hi).max() > tol:
+        raise InputError(f"{path}: bounding box {_box(lo, hi)} m does not match the expected "
+                         f"{_box(e_lo, e_hi)} m; wrong units or placement")
+
+
+def _box(lo, hi) -> str:
+    return "[" + ", ".join(f"{a:.4g}..{b:.4g}" for a, b in zip(lo, hi)) + "]"
+
+
+def check_stl(path: Path, expected_area: float | None = None,
+              bbox=None) -> MeshReport:
+    """Read an STL back and check that the engine can use it.
+
+    Refused with :class:`InputError`: a binary STL, a degenerate or duplicate triangle, a mesh
+    more than MAX_EXTENT across (not in metres), a bounding box off ``bbox`` (the (lowest,
+    highest) corners, m) by more than BBOX_TOLERANCE of its extent, and an area off
+    ``expected_area`` (m²) by more than AREA_TOLERANCE.
+    """
+    path = Path(path)
+    _check_ascii(path, _read_bytes(path))
+    points, triangles = _read_triangles(path)
+    areas = _check_facets(path, points, triangles)
+    used = points[np.unique(triangles)]
+    lo, hi = used.min(axis=0), used.max(axis=0)
+    _check_bbox(path, lo, hi, bbox)
+    area = float(areas.sum())
+    if expected_area is not None:
+        off = area / expected_area - 1
+        if abs(off) > AREA_TOLERANCE:
+            raise InputError(f"{path}: area {area:.5g} m² is {100 * off:+.2f} % off the analytic "
+                             f"{expected_area:.5g} m² (limit {100 * AREA_TOLERANCE:g} %); a "
+                             "curved wall needs a finer mesh_size (deficit ≈ h²/(24 r²))")
+    return MeshReport(path, len(triangles), area,
+                      (tuple(map(float, lo)), tuple(map(float, hi))))

@@ -1,0 +1,194 @@
+"""Pictures of a run: a VTK time series for ParaView (grains and moving walls) and a PNG of
+the final heap.
+
+The series is one ``.vtu`` per frame for the grains, one per frame per wall, and a ``.pvd``
+index that gives each file its simulated time (s). Lengths are metres throughout.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+import xml.etree.ElementTree as ET
+from pathlib import Path
+from typing import Callable, Mapping
+
+import meshio
+import numpy as np
+
+from .dumps import Frame
+from .errors import InputError
+from .scenes.slump import SlumpScene
+
+#: Per-grain columns every frame must carry; written as point data with any other columns.
+REQUIRED_COLUMNS = ("x", "y", "z", "radius", "vz")
+#: Zero-padded width of the frame number in file names, so they sort in time order.
+INDEX_WIDTH = 5
+#: Image resolution, dots per inch: a 10-inch-wide figure is then 1200 px across.
+PNG_DPI = 120
+PNG_SIZE = (10.0, 4.5)  # inches: top view and side view side by side
+#: Margin around the grains in the snapshot, as a fraction of their largest extent.
+VIEW_MARGIN = 0.05
+
+WallOffsets = Callable[[str, float], float] | Mapping[str, float | Callable[[float], float]]
+
+
+def lift_offset(scene: SlumpScene, lift_start: float) -> Callable[[float], float]:
+    """The cone's height above its filling position (m) at time t (s): 0 until
+    ``lift_start``, then rising at the scene's lift speed until it is lift_height up."""
+    def offset(t: float) -> float:
+        return min(max(t - lift_start, 0.0) * scene.lift_speed, scene.lift_height)
+    return offset
+
+
+def _offset(wall_offsets: WallOffsets | None, name: str, t: float) -> float:
+    """A wall's z offset (m) at time t (s). Walls missing from a mapping stay put."""
+    if wall_offsets is None:
+        return 0.0
+    if callable(wall_offsets):
+        value = wall_offsets(name, t)
+    else:
+        value = wall_offsets.get(name, 0.0)
+        value = value(t) if callable(value) else value
+    if not (isinstance(value, (int, float)) and math.isfinite(value)):
+        raise InputError(f"wall offset of {name} at t = {t:g} s is {value!r}; "
+                         "allowed: a finite number of metres")
+    return float(value)
+
+
+def _particles(frame: Frame) -> meshio.Mesh:
+    missing = [c for c in REQUIRED_COLUMNS if c not in frame.columns]
+    if missing:
+        raise InputError(f"frame at step {frame.step} lacks columns {missing}; the dump must "
+                         f"carry {' '.join(REQUIRED_COLUMNS)}")
+    n = len(frame)
+    data = {k: np.asarray(v, dtype=float) for k, v in frame.columns.items()
+            if k not in ("x", "y", "z")}
+    return meshio.Mesh(frame.positions, [("vertex", np.arange(n).reshape(-1, 1))],
+                       point_data=data)
+
+
+def _read_wall(name: str, path: Path) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        with warnings.catch_warnings():
+            # meshio first probes every STL as binary; on ASCII text that overflows harmlessly.
+            warnings.simplefilter("ignore", RuntimeWarning)
+            mesh = meshio.read(path, file_format="stl")
+    except (OSError, meshio.ReadError, ValueError) as exc:
+        raise InputError(f"wall {name}: cannot read mesh {path}: {exc}") from None
+    return np.asarray(mesh.points, dtype=float), mesh.get_cells_type("triangle")
+
+
+def _check_times(frames: list[tuple[float, Frame]]) -> None:
+    if not frames:
+        raise InputError("write_series: no frames to write")
+    times = [t for t, _ in frames]
+    if not all(math.isfinite(t) for t in times):
+        raise InputError("write_series: frame times must be finite numbers of seconds")
+    # ParaView keys a collection by time: two frames at one time would hide one of them.
+    if any(b <= a for a, b in zip(times, times[1:])):
+        raise InputError("write_series: frame times must increase strictly")
+
+
+def write_pvd(entries: list[tuple[float, int, str, str]], path: Path) -> Path:
+    """A ParaView collection index: one ``DataSet`` per (time s, part, name, file), file
+    names relative to the index."""
+    root = ET.Element("VTKFile", type="Collection", version="0.1", byte_order="LittleEndian")
+    collection = ET.SubElement(root, "Collection")
+    for time, part, name, file in entries:
+        ET.SubElement(collection, "DataSet", timestep=repr(float(time)), group="",
+                      part=str(part), name=name, file=file)
+    ET.indent(root)
+    ET.ElementTree(root).write(path, encoding="utf-8", xml_declaration=True)
+    return path
+
+
+def write_series(frames: list[tuple[float, Frame]], meshes: dict[str, Path] | None,
+                 directory: Path, wall_offsets: WallOffsets | None = None) -> Path:
+    """Write a VTK time series and return its ``series.pvd`` index.
+
+    ``frames`` are (time s, frame) pairs in time order; each frame becomes
+    ``particles_NNNNN.vtu`` (VTK_VERTEX cells, point data radius and vz, m and m/s, and any
+    other dump column). Each wall of ``meshes`` (name → STL, m) becomes ``<name>_NNNNN.vtu``
+    per frame, moved up by its z offset at that time (m): ``wall_offsets`` is a callable
+    (name, t) → dz or a mapping name → dz or name → callable(t) → dz; walls it omits stay put
+    (see :func:`lift_offset` for the cone). Files of an earlier, longer series in the same
+    directory are left alone but are not listed in the index.
+    """
+    _check_times(frames)
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    walls = {name: _read_wall(name, Path(p)) for name, p in (meshes or {}).items()}
+    entries = []
+    for i, (t, frame) in enumerate(frames):
+        file = f"particles_{i:0{INDEX_WIDTH}d}.vtu"
+        meshio.write(directory / file, _particles(frame))
+        entries.append((t, 0, "particles", file))
+        for part, (name, (points, triangles)) in enumerate(walls.items(), start=1):
+            moved = points + np.array([0.0, 0.0, _offset(wall_offsets, name, t)])
+            file = f"{name}_{i:0{INDEX_WIDTH}d}.vtu"
+            meshio.write(directory / file, meshio.Mesh(moved, [("triangle", triangles)]))
+            entries.append((t, part, name, file))
+    return write_pvd(entries, directory / "series.pvd")
+
+
+# --- snapshot ---
+
+def _view_limits(frame: Frame, extent: float | None) -> tuple[float, float]:
+    """Half-width of the view about the axis and height of the side view, m."""
+    r = frame["radius"]
+    reach = np.hypot(frame["x"], frame["y"]) + r
+    half = extent if extent is not None else float(reach.max()) * (1 + VIEW_MARGIN)
+    top = float((frame["z"] + r).max()) * (1 + VIEW_MARGIN)
+    return half, top
+
+
+def _draw_grains(ax, u: np.ndarray, v: np.ndarray, radius: np.ndarray, colour: np.ndarray,
+                 norm) -> object:
+    """Grains as circles of their true size (m) in data units, coloured by ``colour``."""
+    from matplotlib.collections import EllipseCollection
+    circles = EllipseCollection(2 * radius, 2 * radius, np.zeros_like(radius), units="xy",
+                                offsets=np.column_stack([u, v]), offset_transform=ax.transData,
+                                cmap="viridis", norm=norm, linewidths=0)
+    circles.set_array(colour)
+    ax.add_collection(circles)
+    return circles
+
+
+def snapshot_png(frame: Frame, path: Path, *, title: str | None = None,
+                 extent: float | None = None, dpi: int = PNG_DPI) -> Path:
+    """A PNG of one frame, normally the heap at rest: top view (x, y) and side view (x, z),
+    grains drawn to scale and coloured by height z (m). ``extent`` is the half-width of the
+    view about the axis (m), by default that of the grains."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.colors import Normalize
+    from matplotlib.figure import Figure
+
+    if extent is not None and not (math.isfinite(extent) and extent > 0):
+        raise InputError(f"snapshot extent = {extent!r} is out of range; allowed: > 0 m")
+    missing = [c for c in ("x", "y", "z", "radius") if c not in frame.columns]
+    if missing or not len(frame):
+        raise InputError(f"snapshot of step {frame.step}: "
+                         + (f"columns {missing} missing" if missing else "no grains"))
+    half, top = _view_limits(frame, extent)
+    x, y, z, r = frame["x"], frame["y"], frame["z"], frame["radius"]
+    norm = Normalize(float(z.min()), float(z.max()) if z.max() > z.min() else float(z.min()) + 1)
+    # A bare Figure on the Agg canvas: no pyplot state, no display needed.
+    fig = Figure(figsize=PNG_SIZE, dpi=dpi, layout="constrained")
+    FigureCanvasAgg(fig)
+    top_ax, side_ax = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.4]})
+    # Highest grains drawn last in the top view, so the heap's crown shows.
+    up = np.argsort(z)
+    _draw_grains(top_ax, x[up], y[up], r[up], z[up], norm)
+    top_ax.set(xlim=(-half, half), ylim=(-half, half), xlabel="x (m)", ylabel="y (m)",
+               title="top view", aspect="equal")
+    # The side view looks along +y: grains of lowest y are nearest and drawn last, on top.
+    order = np.argsort(-y)
+    circles = _draw_grains(side_ax, x[order], z[order], r[order], z[order], norm)
+    side_ax.set(xlim=(-half, half), ylim=(0, top), xlabel="x (m)", ylabel="z (m)",
+                title="side view", aspect="equal")
+    fig.colorbar(circles, ax=side_ax, label="z (m)", shrink=0.8)
+    if title:
+        fig.suptitle(title)
+    fig.savefig(path)
+    return Path(path)
