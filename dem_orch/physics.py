@@ -109,6 +109,14 @@ def jkr_pulloff_distance(gamma_engine: float, r_eff: float, e_eff: float) -> flo
     return (3 * math.pi ** 2 / 16) ** (1 / 3) * (r_eff * gamma_engine ** 2 / e_eff ** 2) ** (1 / 3)
 
 
+def pair_cutoff(d_max: float, gamma_engine: float, e_eff: float) -> float:
+    """Range (m, centre to centre) of the largest pair's interaction: touching at d_max, and
+    with JKR a neck that holds until the gap reaches the pull-off distance."""
+    if gamma_engine <= 0:
+        return d_max
+    return d_max + jkr_pulloff_distance(gamma_engine, d_max / 4, e_eff)
+
+
 # --- LIGGGHTS simplified JKR (cohesion sjkr) -------------------------------------------
 # SJKR adds an attraction k·A to the Hertz force while the bodies overlap, A the area of the
 # circle where the two surfaces cross. It has no neck: the force ends with the overlap.

@@ -131,9 +131,10 @@ def render_slump(mix: Mix, scene: SlumpScene, fidelity: Fidelity, profile: Engin
               "lift_step": lift_step, "appending": lifting,
               "flow_run": f"{lift_step + flow_steps} upto" if lifting else str(flow_steps),
               "funnel_top": column.sections[1][1], "collar_top": column.z_top}
+    pair = contacts(mix, glass, steel, fidelity, psd, profile, damping_input)
+    num["pair_cutoff"] = ph.pair_cutoff(psd.d_max, pair["pp"].gamma, pair["pp"].e_eff)
     ctx = {"mix": mix, "scene": scene, "fidelity": fidelity, "profile": profile,
-           "pp": contacts(mix, glass, steel, fidelity, psd, profile, damping_input)["pp"],
-           "pw": contacts(mix, glass, steel, fidelity, psd, profile, damping_input)["pw"],
+           "pp": pair["pp"], "pw": pair["pw"],
            "numerics": num, "stages": stages, "dump_columns": DUMP_COLUMNS,
            "resume": resume,
            "files": {"packing": "packing.data", "frames": "frames.dump",

@@ -10,6 +10,7 @@ import pytest
 from dem_orch import physics as ph
 from dem_orch.calibration import Conditions, calibrate, measure_pulloff, measure_restitution
 from dem_orch.engines import detect, liggghts
+from dem_orch.errors import EngineError
 
 pytestmark = pytest.mark.engine("liggghts")
 
@@ -92,3 +93,10 @@ def test_pulloff_force_matches_the_mapping(profile, b1, kind):
     t_r = ph.rayleigh_time(cond.radius, cond.density, cond.shear_modulus, cond.poisson)
     force = measure_pulloff(profile, kind, c[kind], cond.radius, cond.density, t_r)
     assert force == pytest.approx(expected, rel=0.05)
+
+
+def test_engine_errors_quote_the_engine(profile, b1):
+    # LIGGGHTS refuses coefficientRestitution <= 0.05; the error must carry its own words.
+    _, c, cond = b1
+    with pytest.raises(EngineError, match=r"ERROR: 0\.05 < coefficientRestitution <= 1"):
+        measure_restitution(profile, "pp", replace(c["pp"], damping_input=0.01), cond)
