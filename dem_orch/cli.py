@@ -174,6 +174,165 @@ def calibrate(mix, preset, size_scale, shear_modulus, dt_fraction, dump_interval
                    f"({r['runs']} collisions)")
 
 
+def _mix_names(spec: str, mix_file) -> list[str]:
+    from .errors import InputError
+    from .mixes import load_mixes
+    known = list(load_mixes(mix_file))
+    if spec == "all":
+        return known
+    names = [m.strip() for m in spec.split(",") if m.strip()]
+    unknown = [m for m in names if m not in known]
+    if unknown or not names:
+        raise InputError(f"--mixes: unknown mix {unknown[0] if unknown else spec!r}; known "
+                         f"mixes: {', '.join(known)} (or all)")
+    return names
+
+
+_batch_options = [
+    click.option("--mixes", "mix_spec", default="all", show_default=True,
+                 help="comma-separated mix names, or all"),
+    click.option("--preset", "preset", default="ci", show_default=True,
+                 help="fidelity preset"),
+    click.option("--scene", default="slump", show_default=True, help="scene name or .toml"),
+    click.option("--engine", default="lammps", show_default=True, help="engine name"),
+    click.option("--engine-path", default=None, help="engine executable"),
+    click.option("--mix-file", type=click.Path(path_type=Path), default=None,
+                 help="mixes CSV (default: cases/mixes.csv)"),
+    click.option("--jobs", type=click.IntRange(min=1), default=None,
+                 help="cases run at once (default: the number of cores)"),
+    click.option("--out", type=click.Path(file_okay=False, path_type=Path),
+                 default=Path("runs"), show_default=True, help="root of the run directories"),
+]
+
+
+def batch_options(f):
+    for opt in reversed(_batch_options):
+        f = opt(f)
+    return f
+
+
+def _batch_cases(mix_spec, preset, scene, engine, engine_path, mix_file, seeds=(1,)):
+    names = _mix_names(mix_spec, mix_file)
+    first = _case(names[0], scene, preset, engine, engine_path, seeds[0], {}, mix_file)
+    out = []
+    for name in names:
+        for seed in seeds:
+            out.append(_case(name, scene, preset, engine, engine_path, seed, {}, mix_file)
+                       if (name, seed) != (names[0], seeds[0]) else first)
+    return out
+
+
+def _run_all(cases, out, jobs, desc):
+    import time
+
+    from .batch import run_batch
+    from .errors import EngineError
+    t0 = time.perf_counter()
+    outcomes = run_batch(cases, out, jobs=jobs, desc=desc)
+    failed = [o for o in outcomes if o.error]
+    for o in failed:
+        click.echo(f"  {o.case.mix.name} seed {o.case.seed}: failed: {o.error}", err=True)
+    if failed:
+        raise EngineError(f"{len(failed)} of {len(outcomes)} runs failed (listed above)")
+    return outcomes, time.perf_counter() - t0
+
+
+def _profile_record(profile) -> dict:
+    return {"engine": profile.engine, "version": profile.version, "key": profile.key}
+
+
+@cli.command()
+@batch_options
+@click.option("--update-goldens", is_flag=True,
+              help="store this run's results as the goldens of this engine build and preset")
+def regress(mix_spec, preset, scene, engine, engine_path, mix_file, jobs, out, update_goldens):
+    """Run every mix and compare with the goldens of this engine build; exit 1 on failure."""
+    from . import regress as rg
+    cases = _batch_cases(mix_spec, preset, scene, engine, engine_path, mix_file)
+    profile, scene_name = cases[0].profile, cases[0].scene.name
+    if not update_goldens:
+        goldens, scatter = rg.load_reference(scene_name, preset, profile.key)
+    outcomes, wall = _run_all(cases, out, jobs, "regress")
+    results = {o.case.mix.name: rg.summary(o.metrics) for o in outcomes}
+    if update_goldens:
+        path = rg.golden_path(scene_name, preset, profile.key)
+        rg.write_goldens(path, results, f"dem-run regress --scene {scene_name} --preset "
+                         f"{preset} --update-goldens", _profile_record(profile), 1)
+        click.echo(f"goldens for {len(results)} mixes written to {path}")
+        return
+    checks = []
+    for mix, got in results.items():
+        if mix not in goldens["mixes"]:
+            raise click.ClickException(f"no golden for mix {mix}")
+        checks += rg.compare(mix, got, goldens["mixes"][mix], scatter["sd"])
+    df = rg.table(checks)
+    click.echo(f"{profile.describe()}, scene {scene_name}, preset {preset}; lengths mm, "
+               "times s; Δ = run − golden")
+    click.echo(df.to_string(index=False, na_rep="—"))
+    click.echo(rg.tolerance_line(scatter["sd"]))
+    n_bad = int((~df["pass"]).sum())
+    click.echo(f"{len(df) - n_bad} of {len(df)} mixes pass; wall time {wall:.1f} s with "
+               f"--jobs {jobs or 'auto'}")
+    if n_bad:
+        sys.exit(1)
+
+
+@cli.command()
+@batch_options
+@click.option("--seeds", default="1,2,3,4", show_default=True, help="packing seeds")
+def scatter(mix_spec, preset, scene, engine, engine_path, mix_file, jobs, out, seeds):
+    """Run each mix with several packing seeds and store the seed-to-seed scatter that the
+    regression's tolerances come from."""
+    from . import regress as rg
+    from .errors import InputError
+    try:
+        seed_list = tuple(int(s) for s in seeds.split(","))
+    except ValueError:
+        raise InputError(f"--seeds {seeds!r}: expected comma-separated integers") from None
+    if len(seed_list) < 2:
+        raise InputError("--seeds: the scatter needs at least two seeds")
+    cases = _batch_cases(mix_spec, preset, scene, engine, engine_path, mix_file, seed_list)
+    outcomes, wall = _run_all(cases, out, jobs, "scatter")
+    per_seed: dict[str, list[dict]] = {}
+    for o in outcomes:
+        per_seed.setdefault(o.case.mix.name, []).append(rg.summary(o.metrics))
+    profile, scene_name = cases[0].profile, cases[0].scene.name
+    path = rg.scatter_path(scene_name, preset, profile.key)
+    data = rg.write_scatter(path, per_seed, f"dem-run scatter --scene {scene_name} --preset "
+                            f"{preset} --seeds {seeds}", _profile_record(profile))
+    for k, v in data["sd"].items():
+        if v is not None:
+            click.echo(f"  {k:<14} sd {v * (1e3 if k != 't500' else 1):8.2f}"
+                       f" {'mm' if k != 't500' else 's'}")
+    click.echo(f"{len(outcomes)} runs in {wall:.0f} s; written to {path}")
+
+
+@cli.command()
+@batch_options
+def validate(mix_spec, preset, scene, engine, engine_path, mix_file, jobs, out):
+    """Simulated slump and slump flow next to the published experiments."""
+    from . import validate as va
+    cases = _batch_cases(mix_spec, preset, scene, engine, engine_path, mix_file)
+    outcomes, wall = _run_all(cases, out, jobs, "validate")
+    results = {o.case.mix.name: o.metrics for o in outcomes}
+    df = va.compare(results)
+    if df.empty:
+        raise click.ClickException("none of these mixes has published slump results")
+    stats = va.statistics(df)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = out / f"validate-{cases[0].scene.name}-{preset}-{cases[0].profile.key}"
+    df.to_csv(stem.with_suffix(".csv"), index=False, float_format="%.4g")
+    stats.to_csv(stem.with_name(stem.name + "-stats.csv"), index=False, float_format="%.4g")
+    va.plot(df, stem.with_suffix(".png"), f"{cases[0].profile.describe()}, preset {preset}")
+    show = df.assign(simulated=(1e3 * df["simulated"]).round(0),
+                     measured=(1e3 * df["measured"]).round(0),
+                     deviation=(100 * df["deviation"]).round(1))
+    click.echo("lengths mm; deviation % of measured")
+    click.echo(show.to_string(index=False))
+    click.echo(stats.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+    click.echo(f"written: {stem}.csv, {stem}.png; wall time {wall:.0f} s")
+
+
 @cli.command(name="list")
 def list_() -> None:
     """List mixes, fidelity presets and the engines found on this machine."""

@@ -113,7 +113,7 @@ def run_slump(case: Case, root: Path, force: bool = False, progress: bool = True
         _status(directory, "running")
         write_atomic(directory / "state.json", json.dumps(case.state(), indent=1))
         try:
-            metrics = _execute(case, directory, resume=not force)
+            metrics = _execute(case, directory, resume=not force, progress=progress)
         except KeyboardInterrupt:
             _status(directory, "interrupted", error="stopped by the user; the next "
                     "invocation resumes from the last restart file")
@@ -165,7 +165,7 @@ def _truncate_frames(path: Path, last_step: int) -> None:
     write_atomic(path, "".join(f.to_dump() for f in kept))
 
 
-def _execute(case: Case, directory: Path, resume: bool = True) -> dict:
+def _execute(case: Case, directory: Path, resume: bool = True, progress: bool = True) -> dict:
     cal = calibrate_case(case)
     write_atomic(directory / "calibration.json", json.dumps(cal, indent=1))
     inputs = {k: v["input"] for k, v in cal.items()}
@@ -188,7 +188,7 @@ def _execute(case: Case, directory: Path, resume: bool = True) -> dict:
         log = "log.lammps" if point is None else f"log.resume-{point.step}.lammps"
         deck_path = deck.write(directory)
         try:
-            text, seconds = _run_with_progress(case, deck, deck_path, log,
+            text, seconds = _run_with_progress(case, deck, deck_path, log, progress,
                                                start=0.0 if point is None else
                                                point.step * deck.meta["dt"])
         except EngineError as exc:
@@ -241,12 +241,14 @@ def _execute(case: Case, directory: Path, resume: bool = True) -> dict:
         "run_dir": str(directory), "dem_orch": __version__}
 
 
-def _run_with_progress(case: Case, deck, deck_path: Path, log: str, start: float):
+def _run_with_progress(case: Case, deck, deck_path: Path, log: str, progress: bool,
+                       start: float):
     total = deck.meta["simulated_time_cap"]
     bar = tqdm(total=round(total, 2), initial=round(start, 2), unit="s sim",
                desc=f"{case.mix.name} {case.scene.kind}",
                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} s "
-                          "[{elapsed}<{remaining}]", leave=False, disable=None)
+                          "[{elapsed}<{remaining}]", leave=False,
+               disable=None if progress else True)
 
     def advance(t: float) -> None:
         bar.update(max(0.0, min(t, total) - bar.n))

@@ -1,0 +1,68 @@
+"""Simulated metrics next to the published experiments: deviations, their mean, and the rank
+correlation across mixes. Nothing is tuned to these numbers."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import pandas as pd  # noqa: E402
+from scipy.stats import spearmanr  # noqa: E402
+
+from .experiments import load_experiments  # noqa: E402
+
+QUANTITIES = ("slump", "slump_flow")
+
+
+def compare(results: dict[str, dict], test: str = "slump") -> pd.DataFrame:
+    """One row per (mix, quantity) with a published value: simulated, measured (m), relative
+    deviation (simulated − measured) / measured."""
+    exp = load_experiments()
+    exp = exp[(exp["test"] == test) & exp["quantity"].isin(QUANTITIES)]
+    # The final value: rows with a time take the latest time per mix and quantity.
+    exp = exp.sort_values("time_s", na_position="first").groupby(
+        ["mix", "quantity"], as_index=False).last()
+    rows = []
+    for _, e in exp.iterrows():
+        if e["mix"] not in results:
+            continue
+        sim = results[e["mix"]][e["quantity"]]
+        rows.append({"mix": e["mix"], "quantity": e["quantity"], "simulated": sim,
+                     "measured": e["value"], "deviation": (sim - e["value"]) / e["value"]})
+    return pd.DataFrame(rows)
+
+
+def statistics(df: pd.DataFrame) -> pd.DataFrame:
+    """Per quantity: mixes compared, mean absolute relative deviation, mean relative
+    deviation (bias), and Spearman's rank correlation of simulated against measured."""
+    out = []
+    for q, g in df.groupby("quantity"):
+        rho = spearmanr(g["simulated"], g["measured"]).statistic if len(g) > 2 else float("nan")
+        out.append({"quantity": q, "mixes": len(g), "mean_abs_deviation":
+                    g["deviation"].abs().mean(), "mean_deviation": g["deviation"].mean(),
+                    "rank_correlation": rho})
+    return pd.DataFrame(out)
+
+
+def plot(df: pd.DataFrame, path: Path, title: str) -> None:
+    fig, axes = plt.subplots(1, len(QUANTITIES), figsize=(9, 4.2), dpi=120)
+    for ax, q in zip(axes, QUANTITIES):
+        g = df[df["quantity"] == q]
+        mm_sim, mm_exp = 1e3 * g["simulated"], 1e3 * g["measured"]
+        ax.scatter(mm_exp, mm_sim, color="tab:blue")
+        for m, x, y in zip(g["mix"], mm_exp, mm_sim):
+            ax.annotate(m, (x, y), textcoords="offset points", xytext=(4, 3), fontsize=8)
+        lo = min(mm_sim.min(), mm_exp.min()) * 0.9
+        hi = max(mm_sim.max(), mm_exp.max()) * 1.1
+        ax.plot([lo, hi], [lo, hi], "k--", lw=0.8, label="identity")
+        ax.set(xlim=(lo, hi), ylim=(lo, hi), xlabel=f"measured {q.replace('_', ' ')} (mm)",
+               ylabel=f"simulated {q.replace('_', ' ')} (mm)")
+        ax.set_aspect("equal")
+        ax.legend(loc="upper left", fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

@@ -1,0 +1,70 @@
+"""Regression comparison and validation statistics on inputs with known answers."""
+
+import json
+
+import pandas as pd
+import pytest
+
+from dem_orch import regress as rg
+from dem_orch import validate as va
+
+SD = {"slump": 0.002, "slump_flow": 0.005, "t500": 0.05}
+
+
+def golden(**over):
+    return {"slump": 0.20, "slump_flow": 0.45, "t500": None} | over
+
+
+def test_within_three_sd_passes_and_beyond_fails():
+    ok = rg.compare("B1", golden(slump=0.2059), golden(), SD)
+    assert all(c.passed for c in ok)
+    bad = rg.compare("B1", golden(slump=0.2061), golden(), SD)
+    assert [c.metric for c in bad if not c.passed] == ["slump"]
+
+
+def test_t500_reached_by_one_run_only_fails_unless_near_500_mm():
+    far = rg.compare("B1", golden(slump_flow=0.45, t500=1.2), golden(), SD)
+    assert not next(c for c in far if c.metric == "t500").passed
+    near = rg.compare("B1", golden(slump_flow=0.455, t500=1.2),
+                      golden(slump_flow=0.495), {**SD, "slump_flow": 0.01})
+    assert next(c for c in near if c.metric == "t500").passed
+
+
+def test_table_marks_the_failing_mix_and_metric():
+    checks = rg.compare("A1", golden(), golden(), SD) + \
+        rg.compare("B1", golden(slump_flow=0.50), golden(), SD)
+    df = rg.table(checks)
+    assert df.set_index("mix").loc["B1", "failed"] == "slump_flow"
+    assert df.set_index("mix").loc["A1", "pass"]
+    assert df.set_index("mix").loc["B1", "Δslump_flow"] == pytest.approx(50.0)
+
+
+def test_pooled_scatter_of_known_samples(tmp_path):
+    # Two mixes, two seeds each: within-mix variances 0.5e-6 and 2e-6 (m²) pool to 1.25e-6.
+    runs = {"A1": [golden(slump=0.200), golden(slump=0.201)],
+            "B1": [golden(slump=0.300), golden(slump=0.302)]}
+    data = rg.write_scatter(tmp_path / "s.json", runs, "cmd", {"engine": "x"})
+    assert data["sd"]["slump"] == pytest.approx(1.25e-6 ** 0.5)
+    assert data["sd"]["slump_flow"] == 0.0
+    assert json.loads((tmp_path / "s.json").read_text())["command"] == "cmd"
+
+
+def test_validation_deviation_and_rank_correlation():
+    # The published B1 values at 4.0 s are the final ones (201 / 449 mm), not the 0.9 s point.
+    results = {"A1": {"slump": 0.21, "slump_flow": 0.464 * 1.1},
+               "B1": {"slump": 0.201 * 0.9, "slump_flow": 0.449},
+               "C1": {"slump": 0.197, "slump_flow": 0.437 * 1.2}}
+    df = va.compare(results)
+    b1 = df[(df["mix"] == "B1") & (df["quantity"] == "slump_flow")].iloc[0]
+    assert b1["measured"] == pytest.approx(0.449) and b1["deviation"] == pytest.approx(0.0)
+    assert df[(df["mix"] == "B1") & (df["quantity"] == "slump")]["deviation"].iloc[0] == \
+        pytest.approx(-0.1)
+    stats = va.statistics(df).set_index("quantity")
+    assert stats.loc["slump_flow", "mean_abs_deviation"] == pytest.approx((0.1 + 0 + 0.2) / 3)
+    # measured order C1 < B1 < A1 for slump flow; simulated 0.5244, 0.449, 0.5104: B1 lowest
+    assert stats.loc["slump_flow", "rank_correlation"] == pytest.approx(-0.5)
+
+
+def test_validation_ignores_mixes_without_published_values():
+    df = va.compare({"A3": {"slump": 0.2, "slump_flow": 0.4}})
+    assert df.empty
