@@ -45,40 +45,53 @@ class Frame:
         return "".join(head) + body
 
 
+_HEADER = "ITEM: TIMESTEP"
+
+
 def iter_frames(path: Path) -> Iterator[Frame]:
     """Frames of a dump file, in file order. A truncated last frame (a run killed while
-    writing) is dropped, not half-read."""
+    writing) is dropped, not half-read.
+
+    Each frame's atom rows are converted by numpy in one call on a slice of the file's text:
+    no per-line Python work, which is what makes plain line-by-line readers slow.
+    """
     try:
-        lines = Path(path).read_text().splitlines()
+        text = Path(path).read_text()
     except OSError as exc:
         raise EngineError(f"cannot read dump {path}: {exc.strerror}") from None
-    i, n_lines = 0, len(lines)
-    while i < n_lines:
-        if lines[i].strip() != "ITEM: TIMESTEP":
-            raise EngineError(f"{path}:{i + 1}: expected 'ITEM: TIMESTEP', got {lines[i]!r}; "
+    pos, size = 0, len(text)
+    while pos < size:
+        if not text.startswith(_HEADER, pos):
+            line = text[pos:text.find("\n", pos)]
+            raise EngineError(f"{path}: expected {_HEADER!r} at byte {pos}, got {line!r}; "
                               "is this a LAMMPS dump custom file?")
+        head_end = pos
+        for _ in range(9):
+            head_end = text.find("\n", head_end) + 1
+            if head_end == 0:
+                return
+        head = text[pos:head_end].split("\n")
         try:
-            step = int(lines[i + 1])
-            n = int(lines[i + 3])
-            box = np.array([[float(v) for v in lines[i + 5 + k].split()[:2]] for k in range(3)])
-            header = lines[i + 8].split()
+            step, n = int(head[1]), int(head[3])
+            box = np.array([[float(v) for v in head[5 + k].split()[:2]] for k in range(3)])
         except (IndexError, ValueError):
             return
-        if header[:2] != ["ITEM:", "ATOMS"]:
-            raise EngineError(f"{path}:{i + 9}: expected 'ITEM: ATOMS', got {lines[i + 8]!r}")
-        names = header[2:]
-        start, end = i + 9, i + 9 + n
-        if end > n_lines:
+        if not head[8].startswith("ITEM: ATOMS"):
+            raise EngineError(f"{path}: expected 'ITEM: ATOMS' after timestep {step}, got "
+                              f"{head[8]!r}")
+        names = head[8].split()[2:]
+        end = text.find(_HEADER, head_end)
+        end = size if end < 0 else end
+        block = text[head_end:end]
+        # A frame cut off mid-line (or mid-number) is incomplete: its last row has no newline.
+        if n and not block.endswith("\n"):
             return
-        if n:
-            data = np.array(" ".join(lines[start:end]).split(), dtype=float)
-            if data.size != n * len(names):
-                return
-            data = data.reshape(n, len(names))
-        else:
-            data = np.empty((0, len(names)))
+        data = np.fromstring(block, sep=" ") if n else np.empty(0)
+        if data.size != n * len(names):
+            return
+        data = data.reshape(n, len(names))
         yield Frame(step, box, {name: data[:, k] for k, name in enumerate(names)})
-        i = end
+        pos = end
 
 
 def read_frames(path: Path) -> list[Frame]:
