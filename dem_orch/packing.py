@@ -60,10 +60,13 @@ class Packing:
         radii = self.radii if radii is None else radii
         return class_volume_fractions(radii, self.psd)
 
-    def lammps_data(self, density: float, lo: tuple, hi: tuple) -> str:
-        """A LAMMPS ``atom_style sphere`` data file in the box ``lo``–``hi`` (m)."""
+    def lammps_data(self, density: float, lo: tuple, hi: tuple, types: int = 1) -> str:
+        """A LAMMPS ``atom_style sphere`` data file in the box ``lo``–``hi`` (m); LIGGGHTS'
+        ``atom_style granular`` reads the same layout. Every grain is type 1; ``types`` is
+        the number of types the box declares (LIGGGHTS gives the walls' material a type of
+        its own)."""
         n = len(self.radii)
-        lines = [f"dem_orch packing: {n} spheres", "", f"{n} atoms", "1 atom types",
+        lines = [f"dem_orch packing: {n} spheres", "", f"{n} atoms", f"{types} atom types",
                  f"{lo[0]:.9g} {hi[0]:.9g} xlo xhi", f"{lo[1]:.9g} {hi[1]:.9g} ylo yhi",
                  f"{lo[2]:.9g} {hi[2]:.9g} zlo zhi", "", "Atoms # sphere", ""]
         lines += [f"{i + 1} 1 {2 * r:.9g} {density:.9g} {x:.9g} {y:.9g} {z:.9g}"
