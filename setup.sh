@@ -7,6 +7,11 @@ cd "$(dirname "$0")"
 need=""
 command -v lmp >/dev/null 2>&1 || need="$need lammps"
 command -v liggghts >/dev/null 2>&1 || need="$need liggghts"
+# The gmsh wheel links against these X and OpenGL libraries even without a screen.
+for pkg in libglu1-mesa libgl1 libopengl0 libxcursor1 libxft2 libxinerama1 libxrender1 \
+           libfontconfig1 libgomp1; do
+    dpkg -s "$pkg" >/dev/null 2>&1 || need="$need $pkg"
+done
 if [ -n "$need" ]; then
     SUDO=""
     [ "$(id -u)" -ne 0 ] && SUDO=sudo

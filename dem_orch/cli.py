@@ -141,8 +141,10 @@ def fidelity_options(f):
               show_default=True, help="root of the run directories")
 @click.option("--seed", type=int, default=1, show_default=True, help="packing seed")
 @click.option("--force", is_flag=True, help="run again even if a finished run exists")
+@click.option("--vtk", is_flag=True,
+              help="also write a VTK series of the frames and walls to <run>/vtk/series.pvd")
 def slump(mix, preset, size_scale, shear_modulus, dt_fraction, dump_interval, engine,
-          engine_path, scene, mix_file, settings, out, seed, force):
+          engine_path, scene, mix_file, settings, out, seed, force, vtk):
     """Run the slump test for one mix and print slump, slump flow and t500."""
     from .report import summary_table
     from .run import run_slump
@@ -150,7 +152,7 @@ def slump(mix, preset, size_scale, shear_modulus, dt_fraction, dump_interval, en
                  {"size_scale": size_scale, "shear_modulus": shear_modulus,
                   "dt_fraction": dt_fraction, "dump_interval": dump_interval},
                  mix_file, settings)
-    metrics = run_slump(case, out, force=force)
+    metrics = run_slump(case, out, force=force, vtk=vtk)
     click.echo(summary_table(metrics))
 
 
@@ -268,7 +270,7 @@ def regress(mix_spec, preset, scene, engine, engine_path, mix_file, jobs, out, u
     df = rg.table(checks)
     click.echo(f"{profile.describe()}, scene {scene_name}, preset {preset}; lengths mm, "
                "times s; Δ = run − golden")
-    click.echo(df.to_string(index=False, na_rep="—"))
+    click.echo(df.astype(object).where(df.notna(), "—").to_string(index=False))
     click.echo(rg.tolerance_line(scatter["sd"]))
     n_bad = int((~df["pass"]).sum())
     click.echo(f"{len(df) - n_bad} of {len(df)} mixes pass; wall time {wall:.1f} s with "
@@ -330,6 +332,42 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, jobs, out):
     click.echo("lengths mm; deviation % of measured")
     click.echo(show.to_string(index=False))
     click.echo(stats.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+    click.echo(f"written: {stem}.csv, {stem}.png; wall time {wall:.0f} s")
+
+
+@cli.command()
+@click.option("--mix", default="B1", show_default=True, help="mix name")
+@click.option("--base", default="default", show_default=True,
+              help="preset the ladder turns one knob at a time away from")
+@click.option("--reference", default="real", show_default=True,
+              help="finest preset: the answer the others are measured against")
+@click.option("--scene", default="slump", show_default=True, help="scene name or .toml")
+@click.option("--engine", default="lammps", show_default=True, help="engine name")
+@click.option("--engine-path", default=None, help="engine executable")
+@click.option("--jobs", type=click.IntRange(min=1), default=None,
+              help="cases run at once (default: the number of cores)")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("runs"), show_default=True, help="root of the run directories")
+def tradeoff(mix, base, reference, scene, engine, engine_path, jobs, out):
+    """CPU time against deviation from the reference, for a ladder of fidelities."""
+    from dataclasses import replace
+
+    from . import tradeoff as tr
+    from .fidelity import load_preset
+    case = _case(mix, scene, base, engine, engine_path, 1, {})
+    rungs = tr.ladder(load_preset(base), load_preset(reference))
+    cases = [replace(case, fidelity=r.fidelity) for r in rungs]
+    outcomes, wall = _run_all(cases, out, jobs, "tradeoff")
+    df = tr.table(rungs, [o.metrics for o in outcomes])
+    out.mkdir(parents=True, exist_ok=True)
+    stem = out / f"tradeoff-{case.scene.name}-{mix}-{case.profile.key}"
+    df.to_csv(stem.with_suffix(".csv"), index=False, float_format="%.4g")
+    tr.plot(df, stem.with_suffix(".png"), f"{case.profile.describe()}, mix {mix}: cost "
+            f"against deviation from the {reference} preset")
+    cols = ["fidelity", "particles", "cpu_s", "slump_mm", "slump_flow_mm", "t500_s",
+            "d_slump_mm", "d_slump_flow_mm", "d_t500_s", "max_curve_dev_mm"]
+    click.echo(df[cols].to_string(index=False, float_format=lambda v: f"{v:.3g}",
+                                  na_rep="—"))
     click.echo(f"written: {stem}.csv, {stem}.png; wall time {wall:.0f} s")
 
 

@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 from typing import Callable
 
-from .engines import lammps
+from .engines import template
 from .engines.deck import Deck
 from .engines.profiles import EngineProfile
 from .errors import EngineError, EngineNotFound
@@ -40,8 +40,11 @@ def _exit_reason(code: int) -> str:
 
 def run_engine(profile: EngineProfile, deck_path: Path, *, total_time: float | None = None,
                progress: Callable[[float], None] | None = None,
-               timeout: float | None = None, log: str = "log.lammps") -> tuple[str, float]:
+               timeout: float | None = None, log: str | None = None) -> tuple[str, float]:
     """Run the engine on ``deck_path`` in its directory; returns (screen output, wall s).
+
+    The command line, the log (``log``, by default the engine's own name) and how thermo rows
+    and errors read are the engine template's (``engines.template(profile.engine)``).
 
     ``progress`` receives the simulated time of each thermo row; ``timeout`` caps the wall
     time (s). A non-zero exit or an ERROR line raises EngineError quoting the engine's
@@ -49,13 +52,17 @@ def run_engine(profile: EngineProfile, deck_path: Path, *, total_time: float | N
     interruption (Ctrl-C included) the engine is stopped before the exception propagates.
     """
     cwd = deck_path.parent
-    cmd = lammps.command(profile, deck_path.name, log)
+    tpl = template(profile.engine)
+    log = log or tpl.LOG
+    cmd = tpl.command(profile, deck_path.name, log)
     t0 = time.perf_counter()
     lines: list[str] = []
     try:
+        # errors="replace": LIGGGHTS 3.8.0 may print stray bytes from a freed buffer after
+        # its ERROR line; they must not hide the message.
         proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, text=True, bufsize=1,
-                                preexec_fn=_die_with_parent)
+                                stdin=subprocess.DEVNULL, text=True, errors="replace",
+                                bufsize=1, preexec_fn=_die_with_parent)
     except OSError as exc:
         raise EngineNotFound(f"cannot start {profile.executable}: {exc.strerror}; "
                              "reinstall the engine or pick another with --engine") from None
@@ -64,7 +71,7 @@ def run_engine(profile: EngineProfile, deck_path: Path, *, total_time: float | N
         for line in proc.stdout:
             lines.append(line)
             if progress is not None:
-                t = lammps.progress_time(line)
+                t = tpl.progress_time(line)
                 if t is not None:
                     progress(t)
             if timeout and time.perf_counter() - t0 > timeout:
@@ -83,7 +90,7 @@ def run_engine(profile: EngineProfile, deck_path: Path, *, total_time: float | N
         raise
     text = "".join(lines)
     (cwd / (Path(log).stem + ".screen")).write_text(text)
-    err = lammps.engine_error(text)
+    err = tpl.engine_error(text)
     if err or proc.returncode != 0:
         exc = EngineError(f"{profile.engine} failed: {err or _exit_reason(proc.returncode)}"
                           f"; log: {cwd / log}")

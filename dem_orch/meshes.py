@@ -258,6 +258,14 @@ def _digest(shape: Shape, size: float) -> str:
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
 
+def default_cache() -> Path:
+    """Directory the wall meshes are cached in, $XDG_CACHE_HOME/dem_orch/meshes (~/.cache by
+    default): meshing is deterministic and takes seconds, so all runs of one geometry and
+    element size share one set of files, each checked again whenever it is used."""
+    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    return base / "dem_orch" / "meshes"
+
+
 def wall_meshes(scene: SlumpScene, psd: SizeDistribution, mesh_size: float,
                 directory: Path) -> dict[str, Path]:
     """ASCII STL files (m) of every wall of ``scene``, by name: "cone", "plate", "funnel" and

@@ -138,9 +138,10 @@ def table(checks: list[Check]) -> pd.DataFrame:
         if not c.passed:
             row.setdefault("failed", []).append(c.metric)
     df = pd.DataFrame(rows.values())
-    if "failed" in df:
-        df["failed"] = df["failed"].apply(lambda v: ",".join(v) if isinstance(v, list) else "")
-    return df
+    df["failed"] = (df["failed"].apply(lambda v: ",".join(v) if isinstance(v, list) else "")
+                    if "failed" in df else "")
+    order = ["mix", "pass"] + [c for c in df if c not in ("mix", "pass", "failed")] + ["failed"]
+    return df[order]
 
 
 def tolerance_line(sd: dict) -> str:

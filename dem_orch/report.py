@@ -53,3 +53,21 @@ def plot_curve(curves: dict[str, pd.DataFrame], experiment: pd.DataFrame | None,
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def plot_runs(run_dirs: dict[str, Path], path: Path, title: str) -> None:
+    """Slump-flow curves of finished runs (label → run directory) overlaid on one plot, each
+    labelled with its final slump and slump flow, with the measured points of the first
+    run's mix; e.g. one mix on two engines."""
+    import json
+
+    from .experiments import for_mix
+    curves, mixes = {}, []
+    for label, directory in run_dirs.items():
+        directory = Path(directory)
+        m = json.loads((directory / "metrics.json").read_text())
+        mixes.append(m["mix"])
+        # Two lines a label: the legend then stays clear of the curves.
+        curves[f"{label}\nslump {_mm(m['slump'])}, flow {_mm(m['slump_flow'])}"] = \
+            pd.read_csv(directory / "curve.csv")
+    plot_curve(curves, for_mix(mixes[0]) if mixes else None, path, title)

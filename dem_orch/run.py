@@ -1,5 +1,9 @@
 """A Run: one case (mix, scene, fidelity, seed, engine) in a directory named by a hash of
-everything that determines its result, holding deck, log, dumps, curve and metrics."""
+everything that determines its result, holding deck, log, dumps, curve, metrics and pictures.
+
+The engine is reached only through its template module, ``engines.template(engine)``:
+contacts, rendering, the command line, log names and restart files are the template's; the
+scene, packing, calibration, metrics and this run logic are shared by every engine."""
 
 from __future__ import annotations
 
@@ -8,6 +12,7 @@ import hashlib
 import json
 import os
 import re
+import shutil
 import time
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
@@ -17,10 +22,10 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from . import __version__
+from . import __version__, meshes
 from .calibration import Conditions, calibrate
-from .dumps import read_frames
-from .engines import lammps
+from .dumps import Frame, read_frames
+from .engines import lammps, template
 from .engines.deck import templates_digest
 from .engines.profiles import EngineProfile
 from .errors import EngineError, RunIncomplete, RunUnstable
@@ -32,10 +37,14 @@ from .mixes import Material, Mix, SizeDistribution
 from .packing import class_volume_fractions
 from .report import plot_curve
 from .scenes import SlumpScene
+from .vtk import lift_offset, snapshot_png, write_series
 
 #: more grains than this fraction leaving the domain means the run blew up, not that a few
 #: rolled off the plate.
 LOST_FRACTION_LIMIT = 0.01
+#: the walls a VTK series shows: every frame is from the lift on, when the funnel and collar
+#: are gone.
+VTK_WALLS = ("plate", "cone")
 
 
 @dataclass(frozen=True)
@@ -55,12 +64,17 @@ class Case:
                 "fidelity": self.fidelity.as_dict(), "seed": self.seed,
                 "engine": {"key": self.profile.key, "version": self.profile.version},
                 "materials": [asdict(self.glass), asdict(self.steel)],
-                "psd": asdict(self.psd), "templates": templates_digest("lammps"),
+                "psd": asdict(self.psd), "templates": templates_digest(self.profile.engine),
                 "dem_orch": __version__}
 
     @property
     def digest(self) -> str:
         return hashlib.sha256(json.dumps(self.state(), sort_keys=True).encode()).hexdigest()
+
+    @property
+    def template(self):
+        """The engine's template module (``dem_orch.engines.lammps`` or ``.liggghts``)."""
+        return template(self.profile.engine)
 
     def directory(self, root: Path) -> Path:
         return root / (f"{self.scene.kind}-{self.mix.name}-{self.fidelity.name}-s{self.seed}-"
@@ -97,23 +111,36 @@ def calibrate_case(case: Case) -> dict:
     cond = Conditions(psd.d_mean_volume / 2, case.glass.density, case.scene.impact_speed,
                       case.fidelity.dt_fraction, case.fidelity.shear_modulus,
                       case.glass.poisson)
-    c = lammps.contacts(case.mix, case.glass, case.steel, case.fidelity, psd, case.profile)
+    c = case.template.contacts(case.mix, case.glass, case.steel, case.fidelity, psd,
+                               case.profile)
     return {kind: calibrate(case.profile, kind, c[kind], cond) for kind in ("pp", "pw")}
 
 
-def run_slump(case: Case, root: Path, force: bool = False, progress: bool = True) -> dict:
-    """Run (or reuse) a slump case; returns its metrics dict."""
+def run_slump(case: Case, root: Path, force: bool = False, progress: bool = True,
+              vtk: bool = False) -> dict:
+    """Run (or reuse) a slump case; returns its metrics dict.
+
+    Every run directory gets ``snapshot.png`` (the final heap, top and side view); with
+    ``vtk`` also ``vtk/series.pvd`` and its files (grains per frame, plate and lifted cone).
+    Both are drawn from the dumps, so a finished run asked for them later gets them without
+    running the engine again.
+    """
     directory = case.directory(root)
     with locked(directory):
         metrics_path = directory / "metrics.json"
         if not force and metrics_path.exists():
             metrics = json.loads(metrics_path.read_text())
+            write_pictures(case, directory, metrics["dt"], vtk=vtk, only_missing=True)
             return metrics | {"cached": True}
         t_start = time.perf_counter()
+        # Pictures of an earlier attempt would outlive this one's frames.
+        (directory / "snapshot.png").unlink(missing_ok=True)
+        shutil.rmtree(directory / "vtk", ignore_errors=True)
         _status(directory, "running")
         write_atomic(directory / "state.json", json.dumps(case.state(), indent=1))
         try:
             metrics = _execute(case, directory, resume=not force, progress=progress)
+            write_pictures(case, directory, metrics["dt"], vtk=vtk)
         except KeyboardInterrupt:
             _status(directory, "interrupted", error="stopped by the user; the next "
                     "invocation resumes from the last restart file")
@@ -127,18 +154,19 @@ def run_slump(case: Case, root: Path, force: bool = False, progress: bool = True
         return metrics
 
 
-def find_resumes(directory: Path) -> list[lammps.Resume]:
-    """Restart points of a killed run, most advanced first. The newest file may be half
-    written (killed while writing), so the older ones stay candidates."""
+def find_resumes(directory: Path, tpl=lammps) -> list[lammps.Resume]:
+    """Restart points of a killed run of the engine template ``tpl``, most advanced first.
+    The newest file may be half written (killed while writing), so the older ones stay
+    candidates."""
     found = []
-    lift_file = directory / lammps.LIFT_STEP_FILE
+    lift_file = directory / tpl.LIFT_STEP_FILE
     lift_step = int(float(lift_file.read_text())) if lift_file.exists() else None
-    for path in directory.glob(f"{lammps.RESTART_PREFIX}*.restart"):
-        stage, step = path.name[len(lammps.RESTART_PREFIX):].split(".")[:2]
+    for path in directory.glob(f"{tpl.RESTART_PREFIX}*.restart"):
+        stage, step = path.name[len(tpl.RESTART_PREFIX):].split(".")[:2]
         if stage == "lift" and lift_step is None:
             continue
-        found.append(lammps.Resume(path.name, stage, int(step),
-                                   lift_step if stage == "lift" else None))
+        found.append(tpl.Resume(path.name, stage, int(step),
+                                lift_step if stage == "lift" else None))
     return sorted(found, key=lambda r: r.step, reverse=True)
 
 
@@ -146,17 +174,17 @@ def find_resumes(directory: Path) -> list[lammps.Resume]:
 RESTARTS_KEPT = 2
 
 
-def prune_restarts(directory: Path) -> None:
+def prune_restarts(directory: Path, tpl=lammps) -> None:
     """Delete all but the newest restart files of a running case."""
-    points = find_resumes(directory)
+    points = find_resumes(directory, tpl)
     for point in points[RESTARTS_KEPT:]:
         (directory / point.file).unlink(missing_ok=True)
 
 
-def clear_restarts(directory: Path) -> None:
-    for path in directory.glob(f"{lammps.RESTART_PREFIX}*.restart"):
+def clear_restarts(directory: Path, tpl=lammps) -> None:
+    for path in directory.glob(f"{tpl.RESTART_PREFIX}*.restart"):
         path.unlink()
-    (directory / lammps.LIFT_STEP_FILE).unlink(missing_ok=True)
+    (directory / tpl.LIFT_STEP_FILE).unlink(missing_ok=True)
 
 
 def _truncate_frames(path: Path, last_step: int) -> None:
@@ -166,26 +194,30 @@ def _truncate_frames(path: Path, last_step: int) -> None:
 
 
 def _execute(case: Case, directory: Path, resume: bool = True, progress: bool = True) -> dict:
+    tpl = case.template
+    # Walls first: a broken mesh is refused before any engine process (calibration's
+    # included) starts. LAMMPS' walls are analytic regions: nothing to check.
+    tpl.slump_walls(case.scene, case.fidelity, case.psd)
     cal = calibrate_case(case)
     write_atomic(directory / "calibration.json", json.dumps(cal, indent=1))
     inputs = {k: v["input"] for k, v in cal.items()}
     (directory / "final.dump").unlink(missing_ok=True)
-    candidates = find_resumes(directory) if resume else []
+    candidates = find_resumes(directory, tpl) if resume else []
     if not resume:
-        clear_restarts(directory)
+        clear_restarts(directory, tpl)
     attempts = [*candidates, None]
     engine_time = 0.0
     for point in attempts:
-        deck = lammps.render_slump(case.mix, case.scene, case.fidelity, case.profile, case.glass,
-                                   case.steel, case.psd, case.seed, inputs, point)
+        deck = tpl.render_slump(case.mix, case.scene, case.fidelity, case.profile, case.glass,
+                                case.steel, case.psd, case.seed, inputs, point)
         if point is None:
             (directory / "frames.dump").unlink(missing_ok=True)
-            (directory / lammps.LIFT_STEP_FILE).unlink(missing_ok=True)
+            (directory / tpl.LIFT_STEP_FILE).unlink(missing_ok=True)
         elif point.stage == "lift":
             _truncate_frames(directory / "frames.dump", point.step)
         else:
             (directory / "frames.dump").unlink(missing_ok=True)
-        log = "log.lammps" if point is None else f"log.resume-{point.step}.lammps"
+        log = tpl.log_name(point)
         deck_path = deck.write(directory)
         try:
             text, seconds = _run_with_progress(case, deck, deck_path, log, progress,
@@ -195,7 +227,7 @@ def _execute(case: Case, directory: Path, resume: bool = True, progress: bool = 
             # A half-written restart fails while being read, before the first thermo row:
             # fall back to the next older point rather than lose the run.
             if point is not None and "DEMORCH_STAGE" not in exc.output \
-                    and lammps.progress_rows(exc.output) == 0:
+                    and tpl.progress_rows(exc.output) == 0:
                 (directory / point.file).unlink(missing_ok=True)
                 continue
             raise
@@ -203,15 +235,9 @@ def _execute(case: Case, directory: Path, resume: bool = True, progress: bool = 
         resumed_from = None if point is None else {"stage": point.stage, "step": point.step}
         break
     _check_complete(case, deck, text, directory, log)
-    frames = read_frames(directory / "frames.dump")
-    final = read_frames(directory / "final.dump")
-    if not frames or not final:
-        raise EngineError(f"{case.profile.engine} wrote no frames; log: "
-                          f"{directory / 'log.lammps'}")
-    if final[-1].step != frames[-1].step:
-        frames.append(final[-1])
-    _check_stable(frames, directory)
-    clear_restarts(directory)
+    frames = load_frames(case, directory, log)
+    _check_stable(frames, directory, log)
+    clear_restarts(directory, tpl)
     dt = deck.meta["dt"]
     step0 = frames[0].step
     s = case.scene
@@ -241,6 +267,50 @@ def _execute(case: Case, directory: Path, resume: bool = True, progress: bool = 
         "run_dir": str(directory), "dem_orch": __version__}
 
 
+def load_frames(case: Case, directory: Path, log: str | None = None) -> list[Frame]:
+    """The frames of a finished run, from the lift start to the final state (the final dump
+    added when it is not already the last frame)."""
+    frames = read_frames(directory / "frames.dump")
+    final = read_frames(directory / "final.dump") if (directory / "final.dump").exists() else []
+    if not frames or not final:
+        raise EngineError(f"{case.profile.engine} wrote no frames; log: "
+                          f"{directory / (log or case.template.log_name(None))}")
+    if final[-1].step != frames[-1].step:
+        frames.append(final[-1])
+    return frames
+
+
+def write_pictures(case: Case, directory: Path, dt: float, vtk: bool = False,
+                   only_missing: bool = False) -> None:
+    """``snapshot.png`` of the final heap and, with ``vtk``, the VTK series in ``vtk/``.
+
+    Times in the series are seconds from the lift start (the first frame), as in curve.csv;
+    the cone is moved up by the scene's lift (``vtk.lift_offset``). The walls shown are the
+    engine-independent gmsh meshes of ``meshes.wall_meshes``: LIGGGHTS ran with these very
+    files, LAMMPS with analytic regions of the same geometry. ``only_missing`` leaves
+    pictures that exist alone (a finished run asked again).
+    """
+    snapshot = directory / "snapshot.png"
+    pvd = directory / "vtk" / "series.pvd"
+    want_snapshot = not (only_missing and snapshot.exists())
+    want_vtk = vtk and not (only_missing and pvd.exists())
+    if not (want_snapshot or want_vtk):
+        return
+    frames = load_frames(case, directory)
+    step0 = frames[0].step
+    if want_snapshot:
+        last = frames[-1]
+        snapshot_png(last, snapshot, title=f"{case.mix.name}, {case.scene.name}, "
+                     f"{case.fidelity.name}: {case.profile.engine} {case.profile.version}, "
+                     f"{(last.step - step0) * dt:.2f} s after the lift started")
+    if want_vtk:
+        walls = meshes.wall_meshes(case.scene, case.psd.scaled(case.fidelity.size_scale),
+                                   case.fidelity.mesh_size, meshes.default_cache())
+        write_series([((f.step - step0) * dt, f) for f in frames],
+                     {name: walls[name] for name in VTK_WALLS}, pvd.parent,
+                     wall_offsets={"cone": lift_offset(case.scene, 0.0)})
+
+
 def _run_with_progress(case: Case, deck, deck_path: Path, log: str, progress: bool,
                        start: float):
     total = deck.meta["simulated_time_cap"]
@@ -252,7 +322,7 @@ def _run_with_progress(case: Case, deck, deck_path: Path, log: str, progress: bo
 
     def advance(t: float) -> None:
         bar.update(max(0.0, min(t, total) - bar.n))
-        prune_restarts(deck_path.parent)
+        prune_restarts(deck_path.parent, case.template)
 
     try:
         return run_engine(case.profile, deck_path, total_time=total, progress=advance, log=log)
@@ -270,7 +340,7 @@ def _check_complete(case: Case, deck, text: str, directory: Path, log: str) -> N
                             f"(rest: rms speed < {s.rest_speed} m/s); raise [filling] max_time "
                             f"in the scene; log: {log}")
     m = re.search(r"^DEMORCH_END (\d+)", text, re.M)
-    lift_file = directory / lammps.LIFT_STEP_FILE
+    lift_file = directory / case.template.LIFT_STEP_FILE
     if not m or not lift_file.exists():
         raise EngineError(f"{case.profile.engine} ended before the end of the flow stage; "
                           f"log: {log}")
@@ -280,14 +350,14 @@ def _check_complete(case: Case, deck, text: str, directory: Path, log: str) -> N
                             f"max_time in the scene; log: {log}")
 
 
-def _check_stable(frames, directory: Path) -> None:
+def _check_stable(frames, directory: Path, log: str) -> None:
     """A run whose grains vanished or went non-finite yields no metrics."""
     n0, n1 = len(frames[0]), len(frames[-1])
     for f in frames:
         if not all(np.isfinite(v).all() for v in f.columns.values()):
             raise RunUnstable(f"non-finite positions or velocities at step {f.step}; lower "
-                              f"--dt-fraction; log: {directory / 'log.lammps'}")
+                              f"--dt-fraction; log: {directory / log}")
     if n0 - n1 > LOST_FRACTION_LIMIT * n0:
         raise RunUnstable(f"{n0 - n1} of {n0} grains left the domain (limit "
                           f"{LOST_FRACTION_LIMIT:.0%}); the run is unstable — lower "
-                          f"--dt-fraction; log: {directory / 'log.lammps'}")
+                          f"--dt-fraction; log: {directory / log}")

@@ -21,6 +21,8 @@ DUMP_COLUMNS = ("x", "y", "z", "radius", "vz")
 RESTART_PREFIX = "restart-"
 #: the step the lift started on, written by the engine when it starts the lift
 LIFT_STEP_FILE = "lift_step.txt"
+#: the engine's log file in a run directory
+LOG = "log.lammps"
 
 
 @dataclass(frozen=True)
@@ -105,6 +107,16 @@ def slump_numerics(scene: SlumpScene, fidelity: Fidelity, glass: Material,
             "thermo_every": max(1, round(scene.rest_check_interval / dt)),
             "restart_every": max(1, round(scene.checkpoint_interval / dt)),
             "rayleigh_time": dt / fidelity.dt_fraction}
+
+
+def log_name(resume: Resume | None = None) -> str:
+    """The log file of a run, or of its resumption from ``resume``."""
+    return LOG if resume is None else f"log.resume-{resume.step}.lammps"
+
+
+def slump_walls(scene: SlumpScene, fidelity: Fidelity, psd: SizeDistribution) -> dict:
+    """Wall files the slump deck reads: none, LAMMPS' walls are analytic regions."""
+    return {}
 
 
 def render_slump(mix: Mix, scene: SlumpScene, fidelity: Fidelity, profile: EngineProfile,

@@ -1,6 +1,12 @@
-"""The LIGGGHTS template: how LIGGGHTS expresses the two-body tests (and the scenes that
-reuse its contact tables), and how its output is read. Which build is present comes from
-the profile.
+"""The LIGGGHTS template: how LIGGGHTS expresses the slump scene and the two-body tests, and
+how its output is read. Which build is present comes from the profile.
+
+The slump deck (``render_slump``) mirrors the LAMMPS one: the same packing (read with
+``read_data``; ``atom_style granular`` takes the sphere layout), stages, rest criterion,
+markers, thermo columns, dumps and restart files, so the run code, the dump reader and the
+metrics are shared. What differs: the walls are STL meshes (``fix mesh/surface`` in one
+``fix wall/gran``), the cone is lifted by ``fix move/mesh``, and each stage ends by a loop of
+short runs, 3.8.0 having no ``fix halt``.
 
 Contact model: ``pair_style gran model hertz tangential history cohesion sjkr
 rolling_friction epsd2``, atom type 1 the glass grains, type 2 the steel walls, with per-type
@@ -26,22 +32,46 @@ material tables (``fix property/global``). How each measured parameter reaches i
 from __future__ import annotations
 
 import math
+import shutil
 from dataclasses import dataclass
+from pathlib import Path
 
+from .. import meshes
 from .. import physics as ph
+from ..errors import EngineNotFound
 from ..fidelity import Fidelity
 from ..mixes import Material, Mix, SizeDistribution
+from ..packing import place
+from ..scenes import SlumpScene
 from .deck import Deck, environment
-from .lammps import command, engine_error, progress_time, thermo_rows  # same CLI and output
-from .profiles import EngineProfile
+# The same thermo, dump layout, markers and restart names as LAMMPS: one reader and one run
+# logic serve both engines.
+from .lammps import (DUMP_COLUMNS, LIFT_STEP_FILE, RESTART_PREFIX, Resume, engine_error,
+                     progress_rows, progress_time, slump_numerics, thermo_rows)
+from .profiles import MESH_WALL_FIXES, EngineProfile
 
 __all__ = ["Contact", "contacts", "render_collision", "render_pulloff", "pulloff_plan",
-           "command", "engine_error", "progress_time", "thermo_rows"]
+           "render_slump", "slump_walls", "log_name", "Resume",
+           "DUMP_COLUMNS", "LIFT_STEP_FILE", "RESTART_PREFIX", "command", "engine_error",
+           "progress_rows", "progress_time", "thermo_rows"]
 
 COHESION = "sjkr"
 ROLLING = "epsd2"
 #: atom types of the decks: the grains and the walls (the walls' material, not atoms)
 TYPES = {"glass": 1, "steel": 2}
+
+#: the engine's log file in a run directory (LIGGGHTS' own default name)
+LOG = "log.liggghts"
+#: walls that stay for the whole run, and the filling walls removed at the strike-off. The
+#: cone is the one "move/mesh" lifts; the slump deck names its fix "cone".
+FIXED_WALLS = ("plate", "cone")
+FILLING_WALLS = ("funnel", "collar")
+#: wall meshes in a run directory are <prefix><name>.stl: the deck reads them there, and so
+#: does a resumed run (LIGGGHTS needs the files again after read_restart).
+WALL_PREFIX = "wall-"
+#: number format of the dumped columns: 7 significant digits resolve a micrometre on a
+#: metre-sized plate, as the LAMMPS deck writes them.
+DUMP_FORMAT = "%.7g"
 
 #: the pull-off deck starts pressed this many peak overlaps δ_m deep, past the force minimum
 PULLOFF_START = 4.0
@@ -175,3 +205,94 @@ def render_pulloff(kind: str, contact: Contact, radius: float, density: float,
            "every": max(1, steps // PULLOFF_SAMPLES), "box": _box(radius), "types": TYPES}
     return Deck("pulloff.in", environment("liggghts").get_template("pulloff.in.j2")
                 .render(ctx))
+
+
+# --- running ---------------------------------------------------------------------------
+
+def command(profile: EngineProfile, deck: str, log: str = LOG) -> list[str]:
+    """The command line that runs ``deck`` in the current directory.
+
+    Into a pipe, 3.8.0's screen output is block-buffered, and an "ERROR on proc 0" aborts
+    through MPI before the buffer is written: the message that names the problem would be
+    lost. coreutils' stdbuf makes the output line-buffered where it is installed."""
+    cmd = [profile.executable, "-in", deck, "-log", log, "-nocite"]
+    stdbuf = shutil.which("stdbuf")
+    return [stdbuf, "-oL", "-eL", *cmd] if stdbuf else cmd
+
+
+# --- the slump scene -------------------------------------------------------------------
+
+def log_name(resume: Resume | None = None) -> str:
+    """The log file of a run, or of its resumption from ``resume``."""
+    return LOG if resume is None else f"log.resume-{resume.step}.liggghts"
+
+
+def slump_walls(scene: SlumpScene, fidelity: Fidelity, psd: SizeDistribution,
+                cache: Path | None = None) -> dict[str, Path]:
+    """The slump scene's wall meshes (ASCII STL, m) by name, each checked by
+    ``meshes.check_stl`` against its analytic area and bounding box, cached ones included:
+    a mesh edited or corrupted in the cache is refused (InputError) before an engine runs.
+    ``psd`` is the study's distribution (unscaled)."""
+    return meshes.wall_meshes(scene, psd.scaled(fidelity.size_scale), fidelity.mesh_size,
+                              cache or meshes.default_cache())
+
+
+def slump_box(scene: SlumpScene, column_top: float, d_max: float) -> tuple[tuple, tuple]:
+    """Lowest and highest corner (m) of the domain: the plate and the cone lifted by
+    lift_height, with one largest grain of room, so no mesh element ever leaves the box
+    (LIGGGHTS stops with "mesh elements have been lost") and grains that fall off the plate
+    leave it and are counted lost."""
+    reach = scene.plate_size / 2 + d_max
+    z_hi = max(column_top, scene.cone_height + scene.lift_height) + d_max
+    return (-reach, -reach, -d_max), (reach, reach, z_hi)
+
+
+def render_slump(mix: Mix, scene: SlumpScene, fidelity: Fidelity, profile: EngineProfile,
+                 glass: Material, steel: Material, psd: SizeDistribution, seed: int,
+                 damping_input: dict[str, float], resume: Resume | None = None,
+                 mesh_dir: Path | None = None) -> Deck:
+    """The slump deck on LIGGGHTS: the same packing, stages, rest criterion, dumps and
+    markers as ``lammps.render_slump``, with STL walls (``slump_walls``, cached in
+    ``mesh_dir``) and SJKR cohesion. A pure function of its arguments (the packing is
+    seeded, the meshes deterministic). With ``resume`` the deck continues a killed run from
+    its restart file (fill or lift stage).
+    """
+    if not profile.capabilities.mesh_walls:
+        raise EngineNotFound(f"{profile.describe()} lacks mesh walls (fix "
+                             f"{', '.join(sorted(MESH_WALL_FIXES))}); the slump scene needs "
+                             "them; install LIGGGHTS-PUBLIC 3.8.0 or newer")
+    wall_paths = slump_walls(scene, fidelity, psd, mesh_dir)
+    psd = psd.scaled(fidelity.size_scale)
+    column, solid = scene.filling_column(psd)
+    packing = place(column, psd, solid, seed)
+    num = slump_numerics(scene, fidelity, glass, psd)
+    dt = num["dt"]
+    lo, hi = slump_box(scene, column.z_top, psd.d_max)
+    filling_walls = [n for n in FILLING_WALLS if n in wall_paths]
+    wall_files = {name: f"{WALL_PREFIX}{name}.stl" for name in (*FIXED_WALLS, *filling_walls)}
+    files = {"packing.data": packing.lammps_data(glass.density, lo, hi, types=len(TYPES))}
+    files |= {wall_files[name]: wall_paths[name].read_text() for name in wall_files}
+    fill_steps = math.ceil(scene.fill_max_time / dt)
+    settle_steps = math.ceil(scene.settle_after_strike / dt)
+    flow_steps = math.ceil(scene.rest_max_time / dt)
+    lifting = resume is not None and resume.stage == "lift"
+    stages = {"fill_steps": fill_steps, "settle_steps": settle_steps, "flow_steps": flow_steps,
+              "lift_step": resume.lift_step if lifting else None, "appending": lifting}
+    pair = contacts(mix, glass, steel, fidelity, psd, profile, damping_input)
+    ctx = {"mix": mix, "scene": scene, "fidelity": fidelity, "profile": profile,
+           "pp": pair["pp"], "pw": pair["pw"], "types": TYPES, "numerics": num,
+           "stages": stages, "resume": resume, "filling": not lifting,
+           "walls": {"fixed": list(FIXED_WALLS), "filling": filling_walls},
+           "dump_columns": DUMP_COLUMNS,
+           "dump_format": " ".join([DUMP_FORMAT] * len(DUMP_COLUMNS)),
+           "files": {"packing": "packing.data", "frames": "frames.dump",
+                     "final": "final.dump", "lift_step": LIFT_STEP_FILE,
+                     "restart_prefix": RESTART_PREFIX, "walls": wall_files}}
+    text = environment("liggghts").get_template("slump.in.j2").render(ctx)
+    meta = {"dt": dt, "rayleigh_time": num["rayleigh_time"], "particles_placed":
+            len(packing.radii), "placed_volume_fractions": packing.volume_fractions(),
+            "simulated_time_cap": (fill_steps + settle_steps + flow_steps) * dt,
+            "fill_steps": fill_steps, "flow_steps": flow_steps,
+            "psd": {"diameters": list(psd.diameters),
+                    "volume_fractions": list(psd.volume_fractions)}}
+    return Deck("slump.in", text, files, meta)

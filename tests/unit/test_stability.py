@@ -1,0 +1,65 @@
+"""Stability checks with known answers."""
+
+import numpy as np
+import pytest
+
+from dem_orch import physics as ph
+from dem_orch import stability as st
+from dem_orch.dumps import Frame
+from dem_orch.errors import InputError, RunUnstable
+
+RHO, NU, R = 2530.0, 0.25, 3e-3
+
+
+def _preflight(g, fraction, drop=0.17):
+    dt = ph.timestep(fraction, R, RHO, g, NU)
+    return st.preflight(st.fastest_impact(drop, R), RHO, g, NU, dt, fraction)
+
+
+def test_free_fall_speed():
+    assert st.fastest_impact(0.2, R).speed == pytest.approx((2 * 9.81 * 0.2) ** 0.5, rel=1e-3)
+
+
+def test_default_fidelity_passes_with_its_predictions():
+    p = _preflight(1e7, 0.3)
+    assert p["overlap_fraction"] < st.MAX_OVERLAP_FRACTION
+    assert p["steps_per_contact"] > st.MIN_STEPS_PER_CONTACT
+
+
+def test_soft_particles_are_refused_with_the_modulus_that_would_do():
+    with pytest.raises(InputError, match=r"overlaps 20% of R .* use --shear-modulus 6e\+06"):
+        _preflight(1e6, 0.3)
+    # δ ∝ G^(-2/5): the suggested modulus indeed brings the overlap under the limit.
+    assert _preflight(6e6, 0.3)["overlap_fraction"] <= st.MAX_OVERLAP_FRACTION
+
+
+def test_a_timestep_near_the_rayleigh_time_is_refused():
+    with pytest.raises(InputError, match=r"dt is 1 T_R: .* use --dt-fraction 0\.58 or less"):
+        _preflight(1e7, 1.0)
+    assert _preflight(1e7, 0.58)["steps_per_contact"] >= st.MIN_STEPS_PER_CONTACT
+
+
+def _frame(pos, r):
+    pos = np.asarray(pos, float)
+    return Frame(0, np.zeros((3, 2)), {"x": pos[:, 0], "y": pos[:, 1], "z": pos[:, 2],
+                                       "radius": np.asarray(r, float), "vz": np.zeros(len(r))})
+
+
+def test_overlap_fraction_of_two_spheres_is_relative_to_the_smaller():
+    # 4 mm and 2 mm spheres with centres 5.9 mm apart: overlap 0.1 mm = 5 % of 2 mm.
+    f = _frame([[0, 0, 0], [5.9e-3, 0, 0], [0.1, 0.1, 0]], [4e-3, 2e-3, 2e-3])
+    assert st.max_overlap_fraction(f) == pytest.approx(0.05)
+    with pytest.raises(RunUnstable, match="max overlap reached 20% of R"):
+        st.check_overlaps([_frame([[0, 0, 0], [5.6e-3, 0, 0]], [4e-3, 2e-3])], 1e7, 0.9)
+
+
+def test_energy_watch():
+    z, r = np.array([0.1, 0.2]), np.array([5e-3, 5e-3])
+    bound = st.potential_energy(z, r, RHO)
+    assert bound == pytest.approx(ph.sphere_mass(5e-3, RHO) * 9.81 * (0.095 + 0.195), rel=1e-3)
+    watch = st.EnergyWatch(bound, 0.9)
+    watch(0.1, 0.5 * bound)
+    with pytest.raises(RunUnstable, match="use --dt-fraction 0.45 or less"):
+        watch(0.2, 2 * bound)
+    with pytest.raises(RunUnstable):
+        watch(0.3, float("nan"))
