@@ -40,13 +40,15 @@ def _exit_reason(code: int) -> str:
 
 def run_engine(profile: EngineProfile, deck_path: Path, *, total_time: float | None = None,
                progress: Callable[[float], None] | None = None,
+               monitor: Callable[[str], None] | None = None,
                timeout: float | None = None, log: str | None = None) -> tuple[str, float]:
     """Run the engine on ``deck_path`` in its directory; returns (screen output, wall s).
 
     The command line, the log (``log``, by default the engine's own name) and how thermo rows
     and errors read are the engine template's (``engines.template(profile.engine)``).
 
-    ``progress`` receives the simulated time of each thermo row; ``timeout`` caps the wall
+    ``progress`` receives the simulated time of each thermo row, ``monitor`` every line (an
+    exception it raises stops the engine and propagates); ``timeout`` caps the wall
     time (s). A non-zero exit or an ERROR line raises EngineError quoting the engine's
     message and the log's path, with the screen output in its ``output`` attribute. On any
     interruption (Ctrl-C included) the engine is stopped before the exception propagates.
@@ -70,6 +72,8 @@ def run_engine(profile: EngineProfile, deck_path: Path, *, total_time: float | N
         assert proc.stdout is not None
         for line in proc.stdout:
             lines.append(line)
+            if monitor is not None:
+                monitor(line)
             if progress is not None:
                 t = tpl.progress_time(line)
                 if t is not None:

@@ -22,7 +22,8 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from . import __version__, meshes
+from . import __version__, meshes, stability
+from . import physics as ph
 from .calibration import Conditions, calibrate
 from .dumps import Frame, read_frames
 from .engines import lammps, template
@@ -198,6 +199,7 @@ def _execute(case: Case, directory: Path, resume: bool = True, progress: bool = 
     # Walls first: a broken mesh is refused before any engine process (calibration's
     # included) starts. LAMMPS' walls are analytic regions: nothing to check.
     tpl.slump_walls(case.scene, case.fidelity, case.psd)
+    preflight = _preflight(case)
     cal = calibrate_case(case)
     write_atomic(directory / "calibration.json", json.dumps(cal, indent=1))
     inputs = {k: v["input"] for k, v in cal.items()}
@@ -237,6 +239,8 @@ def _execute(case: Case, directory: Path, resume: bool = True, progress: bool = 
     _check_complete(case, deck, text, directory, log)
     frames = load_frames(case, directory, log)
     _check_stable(frames, directory, log)
+    overlap = stability.check_overlaps(frames, case.fidelity.shear_modulus,
+                                       case.fidelity.dt_fraction)
     clear_restarts(directory, tpl)
     dt = deck.meta["dt"]
     step0 = frames[0].step
@@ -259,7 +263,8 @@ def _execute(case: Case, directory: Path, resume: bool = True, progress: bool = 
         "lost_grains": n0 - len(frames[-1]), "dt": dt,
         "rayleigh_time": deck.meta["rayleigh_time"],
         "simulated_time": frames[-1].step * dt, "engine_time": engine_time,
-        "resumed_from": resumed_from,
+        "resumed_from": resumed_from, "preflight": preflight,
+        "max_overlap_fraction": overlap,
         "initial_top": float(s.cone_height - curve["slump"].iloc[0]),
         "size_fractions_target": list(psd_scaled.volume_fractions),
         "size_fractions_achieved": class_volume_fractions(frames[0]["radius"], psd_scaled),
@@ -324,10 +329,25 @@ def _run_with_progress(case: Case, deck, deck_path: Path, log: str, progress: bo
         bar.update(max(0.0, min(t, total) - bar.n))
         prune_restarts(deck_path.parent, case.template)
 
+    watch = stability.EnergyWatch(deck.meta["potential_energy"], case.fidelity.dt_fraction)
     try:
-        return run_engine(case.profile, deck_path, total_time=total, progress=advance, log=log)
+        return run_engine(case.profile, deck_path, total_time=total, progress=advance,
+                          monitor=watch.line, log=log)
     finally:
         bar.close()
+
+
+def _preflight(case: Case) -> dict:
+    """Cheap checks of the fidelity against the scene's hardest impact, before any engine."""
+    psd = case.psd.scaled(case.fidelity.size_scale)
+    column, _ = case.scene.filling_column(psd)
+    drop = column.z_top * (1 - case.scene.insert_packing / case.scene.settled_packing)
+    r_min = psd.d_min / 2
+    f = case.fidelity
+    dt = ph.timestep(f.dt_fraction, r_min, case.glass.density, f.shear_modulus,
+                     case.glass.poisson)
+    return stability.preflight(stability.fastest_impact(drop, r_min), case.glass.density,
+                               f.shear_modulus, case.glass.poisson, dt, f.dt_fraction)
 
 
 def _check_complete(case: Case, deck, text: str, directory: Path, log: str) -> None:

@@ -20,6 +20,8 @@ MAX_OVERLAP_FRACTION = 0.10
 #: A Hertz impact integrated in fewer steps than this overshoots its peak overlap by tens of
 #: per cent and gains energy (velocity Verlet on a stiffening spring).
 MIN_STEPS_PER_CONTACT = 4
+#: the timestep fraction every preset uses, stable across the matrix of docs/stability.md
+SAFE_DT_FRACTION = 0.3
 #: Kinetic energy above this multiple of all potential energy the grains could release means
 #: the integration creates energy.
 ENERGY_MARGIN = 1.0
@@ -84,12 +86,23 @@ class EnergyWatch:
         self.bound = ENERGY_MARGIN * bound
         self.dt_fraction = dt_fraction
 
+    def line(self, line: str) -> None:
+        """Check one line of engine output if it is a slump thermo row (step, t, atoms, ke,
+        vrms)."""
+        parts = line.split()
+        if len(parts) == 5 and parts[0].isdigit():
+            try:
+                t, ke = float(parts[1]), float(parts[3])
+            except ValueError:
+                return
+            self(t, ke)
+
     def __call__(self, t: float, ke: float) -> None:
         if not math.isfinite(ke) or ke > self.bound:
             raise RunUnstable(f"kinetic energy {ke:.3g} J at t = {t:.3f} s exceeds all the "
                               f"potential energy the grains hold ({self.bound:.3g} J): the "
                               f"integration is unstable at dt {self.dt_fraction:g} T_R; use "
-                              f"--dt-fraction {max(0.05, round(self.dt_fraction / 2, 2)):g}"
+                              f"--dt-fraction {min(SAFE_DT_FRACTION, round(self.dt_fraction / 2, 2)):g}"
                               " or less")
 
 

@@ -41,6 +41,7 @@ from .. import physics as ph
 from ..errors import EngineNotFound
 from ..fidelity import Fidelity
 from ..mixes import Material, Mix, SizeDistribution
+from ..stability import potential_energy
 from ..packing import place
 from ..scenes import SlumpScene
 from .deck import Deck, environment
@@ -289,7 +290,10 @@ def render_slump(mix: Mix, scene: SlumpScene, fidelity: Fidelity, profile: Engin
                      "final": "final.dump", "lift_step": LIFT_STEP_FILE,
                      "restart_prefix": RESTART_PREFIX, "walls": wall_files}}
     text = environment("liggghts").get_template("slump.in.j2").render(ctx)
-    meta = {"dt": dt, "rayleigh_time": num["rayleigh_time"], "particles_placed":
+    meta = {"dt": dt, "rayleigh_time": num["rayleigh_time"],
+            "potential_energy": potential_energy(packing.positions[:, 2], packing.radii,
+                                                 glass.density),
+            "particles_placed":
             len(packing.radii), "placed_volume_fractions": packing.volume_fractions(),
             "simulated_time_cap": (fill_steps + settle_steps + flow_steps) * dt,
             "fill_steps": fill_steps, "flow_steps": flow_steps,

@@ -59,7 +59,7 @@ def test_energy_watch():
     assert bound == pytest.approx(ph.sphere_mass(5e-3, RHO) * 9.81 * (0.095 + 0.195), rel=1e-3)
     watch = st.EnergyWatch(bound, 0.9)
     watch(0.1, 0.5 * bound)
-    with pytest.raises(RunUnstable, match="use --dt-fraction 0.45 or less"):
+    with pytest.raises(RunUnstable, match="use --dt-fraction 0.3 or less"):
         watch(0.2, 2 * bound)
     with pytest.raises(RunUnstable):
         watch(0.3, float("nan"))

@@ -1,0 +1,81 @@
+"""Stability at the extremes of every parameter, on the real engine at the test scale: each
+setting either runs stably (no lost grains, no NaN, kinetic energy below the potential energy
+released, overlaps below MAX_OVERLAP_FRACTION of R — all enforced by run_slump) or is stopped
+with a one-line error naming the cause and the fix."""
+
+import pytest
+
+from dem_orch import stability
+from dem_orch.errors import DemOrchError, InputError, RunUnstable
+from dem_orch.run import run_slump
+
+pytestmark = pytest.mark.engine
+
+B1 = dict(e_pp=0.249, e_pw=0.248, mu_s_pp=0.192, mu_r_pp=0.086, gamma=0.370)
+
+STILL_MOVING = "raise [rest] max_time"
+EITHER = None
+
+# (parameter, fidelity overrides, mix overrides, expected): "stable", a fragment of the error
+# message, or EITHER where the builds differ (then: stable, or an error that names a fix).
+# The mix's own values are the rows of the other integration tests.
+MATRIX = [
+    ("dt 0.05 T_R", {"dt_fraction": 0.05}, {}, "stable"),
+    ("dt 1.0 T_R", {"dt_fraction": 1.0}, {}, "use --dt-fraction"),
+    ("gamma 0", {}, {"gamma": 0.0}, "stable"),
+    # 2021: stable. 2025: the cone drags the heap for the whole lift; still moving at 3 s.
+    ("gamma 10x", {}, {"gamma": 10 * B1["gamma"]}, EITHER),
+    # 2021: tsuji damping with JKR cannot rebound as low as 0.05 (the least is 0.066):
+    # refused by the calibration. 2025: stable.
+    ("e 0.05", {}, {"e_pp": 0.05, "e_pw": 0.05}, EITHER),
+    # Lively grains, frictionless or free-rolling spheres keep moving on a bare plate.
+    ("e 0.95", {}, {"e_pp": 0.95, "e_pw": 0.95}, STILL_MOVING),
+    ("mu_s 0", {}, {"mu_s_pp": 0.0, "mu_s_pw": 0.0}, STILL_MOVING),
+    ("mu_s 1.0", {}, {"mu_s_pp": 1.0, "mu_s_pw": 1.0}, "stable"),
+    ("mu_r 0", {}, {"mu_r_pp": 0.0, "mu_r_pw": 0.0}, STILL_MOVING),
+    ("mu_r 0.5", {}, {"mu_r_pp": 0.5, "mu_r_pw": 0.5}, "stable"),
+    ("G 1e6", {"shear_modulus": 1e6}, {}, "use --shear-modulus"),
+    ("G 1e8", {"shear_modulus": 1e8}, {}, "stable"),
+    ("G 1e9", {"shear_modulus": 1e9}, {}, "stable"),
+]
+
+
+def _stable(m):
+    assert m["max_overlap_fraction"] <= stability.MAX_OVERLAP_FRACTION
+    assert m["lost_grains"] <= 0.01 * m["particles"]
+
+
+@pytest.mark.parametrize("name, fid, mix, expected", MATRIX, ids=[m[0] for m in MATRIX])
+def test_extreme_setting_is_stable_or_refused(name, fid, mix, expected, make_case,
+                                              lammps_profile, tmp_path):
+    case = make_case(lammps_profile, **fid)
+    if mix:
+        from dataclasses import replace
+        case = replace(case, mix=case.mix.replace(**mix))
+    try:
+        m = run_slump(case, tmp_path, progress=False)
+    except DemOrchError as exc:
+        print(f"\n{name}: refused: {exc}")
+        assert expected != "stable", str(exc)
+        assert "\n" not in str(exc)
+        assert expected in str(exc) if expected else ("use " in str(exc) or "raise " in str(exc))
+        return
+    print(f"\n{name}: stable; slump {1e3 * m['slump']:.0f} mm, flow "
+          f"{1e3 * m['slump_flow']:.0f} mm, max overlap {m['max_overlap_fraction']:.1%}, "
+          f"lost {m['lost_grains']}, engine {m['engine_time']:.1f} s")
+    assert expected in ("stable", EITHER), f"expected an error with {expected!r}"
+    _stable(m)
+
+
+def test_in_run_checks_catch_what_the_preflight_would_have_refused(
+        make_case, lammps_profile, tmp_path, monkeypatch):
+    # With the pre-flight check switched off, dt = 1.0 T_R reaches the engine: the run must
+    # still be stopped (energy watch, overlap check or lost grains), never yield metrics.
+    monkeypatch.setattr(stability, "MIN_STEPS_PER_CONTACT", 0)
+    case = make_case(lammps_profile, dt_fraction=1.0)
+    with pytest.raises((RunUnstable, InputError)) as err:
+        run_slump(case, tmp_path, progress=False)
+    print(f"\ndt 1.0 T_R without pre-flight: {err.value}")
+    assert "--dt-fraction" in str(err.value)
+    (directory,) = tmp_path.iterdir()
+    assert not (directory / "metrics.json").exists()
