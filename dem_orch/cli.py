@@ -140,19 +140,23 @@ def fidelity_options(f):
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("runs"),
               show_default=True, help="root of the run directories")
 @click.option("--seed", type=int, default=1, show_default=True, help="packing seed")
+@click.option("--np", "processes", type=click.IntRange(min=1), default=1, show_default=True,
+              help="MPI ranks of the engine, for one large case")
 @click.option("--force", is_flag=True, help="run again even if a finished run exists")
 @click.option("--vtk", is_flag=True,
               help="also write a VTK series of the frames and walls to <run>/vtk/series.pvd")
 def slump(mix, preset, size_scale, shear_modulus, dt_fraction, dump_interval, engine,
-          engine_path, scene, mix_file, settings, out, seed, force, vtk):
+          engine_path, scene, mix_file, settings, out, seed, processes, force, vtk):
     """Run the slump test for one mix and print slump, slump flow and t500."""
+    from dataclasses import replace
+
     from .report import summary_table
     from .run import run_slump
     case = _case(mix, scene, preset, engine, engine_path, seed,
                  {"size_scale": size_scale, "shear_modulus": shear_modulus,
                   "dt_fraction": dt_fraction, "dump_interval": dump_interval},
                  mix_file, settings)
-    metrics = run_slump(case, out, force=force, vtk=vtk)
+    metrics = run_slump(replace(case, processes=processes), out, force=force, vtk=vtk)
     click.echo(summary_table(metrics))
 
 

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import ctypes
+import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -38,10 +40,28 @@ def _exit_reason(code: int) -> str:
     return f"exit code {code}"
 
 
+def mpi_launcher(profile: EngineProfile, processes: int) -> list[str]:
+    """The command prefix that starts ``processes`` ranks of the profile's build: the
+    launcher installed beside the executable (PyPI's MPICH in its environment, Debian's
+    Open MPI in /usr/bin), else the first on PATH."""
+    beside = Path(profile.executable).resolve().parent / "mpiexec"
+    launcher = str(beside) if os.access(beside, os.X_OK) else shutil.which("mpiexec")
+    if not launcher:
+        raise EngineNotFound(f"--np {processes}: no MPI launcher (mpiexec) found for "
+                             f"{profile.executable}; install openmpi-bin or use --np 1")
+    version = subprocess.run([launcher, "--version"], capture_output=True, text=True,
+                             stdin=subprocess.DEVNULL).stdout
+    # Open MPI refuses to start as root unless told; MPICH has no such flag.
+    open_mpi = any(w in version for w in ("Open MPI", "OpenRTE", "open-mpi.org"))
+    extra = ["--allow-run-as-root"] if open_mpi and os.geteuid() == 0 else []
+    return [launcher, *extra, "-n", str(processes)]
+
+
 def run_engine(profile: EngineProfile, deck_path: Path, *, total_time: float | None = None,
                progress: Callable[[float], None] | None = None,
                monitor: Callable[[str], None] | None = None,
-               timeout: float | None = None, log: str | None = None) -> tuple[str, float]:
+               timeout: float | None = None, log: str | None = None,
+               processes: int = 1) -> tuple[str, float]:
     """Run the engine on ``deck_path`` in its directory; returns (screen output, wall s).
 
     The command line, the log (``log``, by default the engine's own name) and how thermo rows
@@ -52,11 +72,14 @@ def run_engine(profile: EngineProfile, deck_path: Path, *, total_time: float | N
     time (s). A non-zero exit or an ERROR line raises EngineError quoting the engine's
     message and the log's path, with the screen output in its ``output`` attribute. On any
     interruption (Ctrl-C included) the engine is stopped before the exception propagates.
+    ``processes`` > 1 runs the engine under the MPI launcher of its build.
     """
     cwd = deck_path.parent
     tpl = template(profile.engine)
     log = log or tpl.LOG
     cmd = tpl.command(profile, deck_path.name, log)
+    if processes > 1:
+        cmd = mpi_launcher(profile, processes) + cmd
     t0 = time.perf_counter()
     lines: list[str] = []
     try:

@@ -36,8 +36,15 @@ def plot_curve(curves: dict[str, pd.DataFrame], experiment: pd.DataFrame | None,
                path: Path, title: str) -> None:
     """Slump flow against time since the lift started, with measured points where known."""
     fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
+    t_exp = 0.0
+    if experiment is not None and len(experiment):
+        t_exp = float(experiment["time_s"].max()) if experiment["time_s"].notna().any() else 0.0
     for label, curve in curves.items():
-        ax.plot(curve["t"], 1e3 * curve["slump_flow"], label=label)
+        (line,) = ax.plot(curve["t"], 1e3 * curve["slump_flow"], label=label)
+        # The heap is at rest when the run ends: its spread holds until the measured time.
+        if len(curve) and curve["t"].iloc[-1] < t_exp:
+            ax.plot([curve["t"].iloc[-1], t_exp], [1e3 * curve["slump_flow"].iloc[-1]] * 2,
+                    ls=":", color=line.get_color())
     if experiment is not None and len(experiment):
         pts = experiment[experiment["quantity"] == "slump_flow"]
         timed = pts.dropna(subset=["time_s"])

@@ -58,15 +58,21 @@ class Case:
     steel: Material
     psd: SizeDistribution
     seed: int = 1
+    processes: int = 1     # MPI ranks of the engine
 
     def state(self) -> dict:
-        """Everything the result depends on; its hash names the run directory."""
-        return {"mix": self.mix.as_dict(), "scene": self.scene.as_dict(),
-                "fidelity": self.fidelity.as_dict(), "seed": self.seed,
-                "engine": {"key": self.profile.key, "version": self.profile.version},
-                "materials": [asdict(self.glass), asdict(self.steel)],
-                "psd": asdict(self.psd), "templates": templates_digest(self.profile.engine),
-                "dem_orch": __version__}
+        """Everything the result depends on; its hash names the run directory. The number of
+        MPI ranks counts: another domain decomposition sums forces in another order, and the
+        chaotic flow carries that difference up to the seed scatter."""
+        state = {"mix": self.mix.as_dict(), "scene": self.scene.as_dict(),
+                 "fidelity": self.fidelity.as_dict(), "seed": self.seed,
+                 "engine": {"key": self.profile.key, "version": self.profile.version},
+                 "materials": [asdict(self.glass), asdict(self.steel)],
+                 "psd": asdict(self.psd), "templates": templates_digest(self.profile.engine),
+                 "dem_orch": __version__}
+        if self.processes > 1:
+            state["processes"] = self.processes
+        return state
 
     @property
     def digest(self) -> str:
@@ -332,7 +338,7 @@ def _run_with_progress(case: Case, deck, deck_path: Path, log: str, progress: bo
     watch = stability.EnergyWatch(deck.meta["potential_energy"], case.fidelity.dt_fraction)
     try:
         return run_engine(case.profile, deck_path, total_time=total, progress=advance,
-                          monitor=watch.line, log=log)
+                          monitor=watch.line, log=log, processes=case.processes)
     finally:
         bar.close()
 

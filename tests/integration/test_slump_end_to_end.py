@@ -78,3 +78,19 @@ def test_second_invocation_reuses_the_finished_run(lammps_profile, make_case, tm
     assert second["cached"] is True
     assert second["slump_flow"] == first["slump_flow"]
     assert len(list(tmp_path.iterdir())) == 1
+
+
+def test_one_case_under_mpi_agrees_with_serial_within_the_seed_scatter(
+        lammps_profile, make_case, tmp_path):
+    from dataclasses import replace
+    serial = run_slump(make_case(lammps_profile), tmp_path, progress=False)
+    parallel = run_slump(replace(make_case(lammps_profile), processes=2), tmp_path,
+                         progress=False)
+    assert parallel["run_dir"] != serial["run_dir"]
+    # Two ranks sum forces in another order: the fill settles a little differently (a few
+    # grains more or fewer above the strike-off), and the flow carries the difference up to
+    # the seed scatter
+    # (slump flow sd 4.0 % on this scene, docs/reliability.md): 3 sd.
+    assert parallel["particles"] == pytest.approx(serial["particles"], rel=0.02)
+    for key in ("slump", "slump_flow"):
+        assert parallel[key] == pytest.approx(serial[key], rel=0.12), key
