@@ -9,6 +9,7 @@ from pathlib import Path
 import jinja2
 
 from ..paths import TEMPLATES
+from ..stability import potential_energy
 
 
 @dataclass(frozen=True)
@@ -49,3 +50,20 @@ def templates_digest(engine: str) -> str:
         h.update(path.name.encode())
         h.update(path.read_bytes())
     return h.hexdigest()
+
+
+def slump_meta(packing, psd, density: float, dt: float, rayleigh_time: float,
+               steps: tuple[int, int, int]) -> dict:
+    """What a reader of a slump run needs besides the deck, the same for every engine:
+    timestep and Rayleigh time (s), the potential energy of the placed grains (J, the
+    energy check's bound), what was placed, and the stage caps (fill, settle, flow steps)."""
+    fill, settle, flow = steps
+    return {"dt": dt, "rayleigh_time": rayleigh_time,
+            "potential_energy": potential_energy(packing.positions[:, 2], packing.radii,
+                                                 density),
+            "particles_placed": len(packing.radii),
+            "placed_volume_fractions": packing.volume_fractions(),
+            "simulated_time_cap": (fill + settle + flow) * dt,
+            "fill_steps": fill, "flow_steps": flow,
+            "psd": {"diameters": list(psd.diameters),
+                    "volume_fractions": list(psd.volume_fractions)}}

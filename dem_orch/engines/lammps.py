@@ -10,10 +10,9 @@ from dataclasses import dataclass
 from .. import physics as ph
 from ..fidelity import Fidelity
 from ..mixes import Material, Mix, SizeDistribution
-from ..stability import potential_energy
 from ..packing import Packing, place
 from ..scenes import SlumpScene
-from .deck import Deck, environment
+from .deck import Deck, environment, slump_meta
 from .profiles import EngineProfile
 
 #: per-atom columns the slump metrics read; nothing else is dumped.
@@ -154,15 +153,8 @@ def render_slump(mix: Mix, scene: SlumpScene, fidelity: Fidelity, profile: Engin
                      "final": "final.dump", "lift_step": LIFT_STEP_FILE,
                      "restart_prefix": RESTART_PREFIX}}
     text = environment("lammps").get_template("slump.in.j2").render(ctx)
-    meta = {"dt": dt, "rayleigh_time": num["rayleigh_time"],
-            "potential_energy": potential_energy(packing.positions[:, 2], packing.radii,
-                                                 glass.density),
-            "particles_placed":
-            len(packing.radii), "placed_volume_fractions": packing.volume_fractions(),
-            "simulated_time_cap": (fill_steps + settle_steps + flow_steps) * dt,
-            "fill_steps": fill_steps, "flow_steps": flow_steps,
-            "psd": {"diameters": list(psd.diameters),
-                    "volume_fractions": list(psd.volume_fractions)}}
+    meta = slump_meta(packing, psd, glass.density, dt, num["rayleigh_time"],
+                      (fill_steps, settle_steps, flow_steps))
     return Deck("slump.in", text, files, meta)
 
 

@@ -41,10 +41,9 @@ from .. import physics as ph
 from ..errors import EngineNotFound
 from ..fidelity import Fidelity
 from ..mixes import Material, Mix, SizeDistribution
-from ..stability import potential_energy
 from ..packing import place
 from ..scenes import SlumpScene
-from .deck import Deck, environment
+from .deck import Deck, environment, slump_meta
 # The same thermo, dump layout, markers and restart names as LAMMPS: one reader and one run
 # logic serve both engines.
 from .lammps import (DUMP_COLUMNS, LIFT_STEP_FILE, RESTART_PREFIX, Resume, engine_error,
@@ -290,13 +289,6 @@ def render_slump(mix: Mix, scene: SlumpScene, fidelity: Fidelity, profile: Engin
                      "final": "final.dump", "lift_step": LIFT_STEP_FILE,
                      "restart_prefix": RESTART_PREFIX, "walls": wall_files}}
     text = environment("liggghts").get_template("slump.in.j2").render(ctx)
-    meta = {"dt": dt, "rayleigh_time": num["rayleigh_time"],
-            "potential_energy": potential_energy(packing.positions[:, 2], packing.radii,
-                                                 glass.density),
-            "particles_placed":
-            len(packing.radii), "placed_volume_fractions": packing.volume_fractions(),
-            "simulated_time_cap": (fill_steps + settle_steps + flow_steps) * dt,
-            "fill_steps": fill_steps, "flow_steps": flow_steps,
-            "psd": {"diameters": list(psd.diameters),
-                    "volume_fractions": list(psd.volume_fractions)}}
+    meta = slump_meta(packing, psd, glass.density, dt, num["rayleigh_time"],
+                      (fill_steps, settle_steps, flow_steps))
     return Deck("slump.in", text, files, meta)
