@@ -375,6 +375,29 @@ def tradeoff(mix, base, reference, scene, engine, engine_path, jobs, out):
     click.echo(f"written: {stem}.csv, {stem}.png; wall time {wall:.0f} s")
 
 
+@cli.command()
+@click.option("--scene", default="slump", show_default=True, help="scene name or .toml")
+@click.option("--fidelity", "preset", default="default", show_default=True,
+              help="preset whose size scale and element size the meshes follow")
+@click.option("--mesh-size", type=float, default=None, help="override: element size, m")
+def meshes(scene, preset, mesh_size):
+    """Generate (or reuse) the scene's wall meshes and print their checks."""
+    from . import meshes as ms
+    from .mixes import load_psd
+    fid = _fidelity(preset, {"mesh_size": mesh_size})
+    sc = _scene(scene, {})
+    psd = load_psd().scaled(fid.size_scale)
+    paths = ms.wall_meshes(sc, psd, fid.mesh_size, ms.default_cache())
+    shapes = ms.wall_shapes(sc, psd)
+    click.echo(f"scene {sc.name}, element size {fid.mesh_size:g} m")
+    for name, path in paths.items():
+        shape = shapes[name]
+        r = ms.check_stl(path, shape.area, shape.bbox)
+        click.echo(f"  {name:<7} {r.triangles:6d} triangles  area {r.area:.5f} m² "
+                   f"(analytic {shape.area:.5f}, {100 * (r.area / shape.area - 1):+.2f} %)  "
+                   f"{path}")
+
+
 @cli.command(name="list")
 def list_() -> None:
     """List mixes, fidelity presets and the engines found on this machine."""

@@ -31,6 +31,7 @@ import numpy as np
 
 from .errors import InputError
 from .mixes import SizeDistribution
+from .paths import MESHES
 from .scenes.slump import SlumpScene
 
 #: Part of every cache key: bump it whenever a change here changes the triangles written.
@@ -259,11 +260,11 @@ def _digest(shape: Shape, size: float) -> str:
 
 
 def default_cache() -> Path:
-    """Directory the wall meshes are cached in, $XDG_CACHE_HOME/dem_orch/meshes (~/.cache by
-    default): meshing is deterministic and takes seconds, so all runs of one geometry and
-    element size share one set of files, each checked again whenever it is used."""
-    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
-    return base / "dem_orch" / "meshes"
+    """Directory the wall meshes are kept in: the project's ``meshes/`` ($DEM_ORCH_MESHES
+    overrides it). Meshing is deterministic and takes seconds, so all runs of one geometry
+    and element size share one set of files, each checked again whenever it is used."""
+    override = os.environ.get("DEM_ORCH_MESHES")
+    return Path(override) if override else MESHES
 
 
 def wall_meshes(scene: SlumpScene, psd: SizeDistribution, mesh_size: float,

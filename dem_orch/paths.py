@@ -1,7 +1,8 @@
-"""Where the project's data lives: the ``cases/`` and ``templates/`` trees."""
+"""Where the project's data lives: the ``cases/``, ``templates/`` and ``meshes/`` trees."""
 
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 CASES = ROOT / "cases"
 TEMPLATES = ROOT / "templates"
+MESHES = ROOT / "meshes"

@@ -42,17 +42,17 @@ def case():
 @pytest.fixture(scope="module")
 def good_cache(tmp_path_factory):
     """The scene's meshes as the mesher writes them (meshed once for the module)."""
-    root = tmp_path_factory.mktemp("xdg")
-    liggghts.slump_walls(SCENE, FIDELITY, load_psd(), root / "dem_orch" / "meshes")
+    root = tmp_path_factory.mktemp("meshes")
+    liggghts.slump_walls(SCENE, FIDELITY, load_psd(), root)
     return root
 
 
 @pytest.fixture
 def cache(good_cache, tmp_path, monkeypatch):
-    root = tmp_path / "xdg"
+    root = tmp_path / "meshes"
     shutil.copytree(good_cache, root)
-    monkeypatch.setenv("XDG_CACHE_HOME", str(root))
-    return root / "dem_orch" / "meshes"
+    monkeypatch.setenv("DEM_ORCH_MESHES", str(root))
+    return root
 
 
 @pytest.fixture(autouse=True)
