@@ -329,7 +329,8 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, jobs, out):
     stem = out / f"validate-{cases[0].scene.name}-{preset}-{cases[0].profile.key}"
     df.to_csv(stem.with_suffix(".csv"), index=False, float_format="%.4g")
     stats.to_csv(stem.with_name(stem.name + "-stats.csv"), index=False, float_format="%.4g")
-    va.plot(df, stem.with_suffix(".png"), f"{cases[0].profile.describe()}, preset {preset}")
+    profile = cases[0].profile
+    va.plot(df, stem.with_suffix(".png"), f"{profile.engine} {profile.version}, preset {preset}")
     show = df.assign(simulated=(1e3 * df["simulated"]).round(0),
                      measured=(1e3 * df["measured"]).round(0),
                      deviation=(100 * df["deviation"]).round(1))
@@ -366,12 +367,12 @@ def tradeoff(mix, base, reference, scene, engine, engine_path, jobs, out):
     out.mkdir(parents=True, exist_ok=True)
     stem = out / f"tradeoff-{case.scene.name}-{mix}-{case.profile.key}"
     df.to_csv(stem.with_suffix(".csv"), index=False, float_format="%.4g")
-    tr.plot(df, stem.with_suffix(".png"), f"{case.profile.describe()}, mix {mix}: cost "
-            f"against deviation from the {reference} preset")
+    tr.plot(df, stem.with_suffix(".png"), f"{case.profile.engine} {case.profile.version}, "
+            f"mix {mix}: cost against deviation from the {reference} preset")
     cols = ["fidelity", "particles", "cpu_s", "slump_mm", "slump_flow_mm", "t500_s",
             "d_slump_mm", "d_slump_flow_mm", "d_t500_s", "max_curve_dev_mm"]
-    click.echo(df[cols].to_string(index=False, float_format=lambda v: f"{v:.3g}",
-                                  na_rep="—"))
+    shown = df[cols].astype(object).where(df[cols].notna(), "—")
+    click.echo(shown.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     click.echo(f"written: {stem}.csv, {stem}.png; wall time {wall:.0f} s")
 
 
