@@ -46,51 +46,59 @@ class Frame:
 
 
 _HEADER = "ITEM: TIMESTEP"
+_ATOMS = "ITEM: ATOMS"
+#: lines of a frame's header that carry numbers: the step, the atom count, three box rows
+_NUMERIC_HEADER = 5
 
 
 def iter_frames(path: Path) -> Iterator[Frame]:
     """Frames of a dump file, in file order. A truncated last frame (a run killed while
     writing) is dropped, not half-read.
 
-    Each frame's atom rows are converted by numpy in one call on a slice of the file's text:
-    no per-line Python work, which is what makes plain line-by-line readers slow.
+    The whole file goes through pandas' C reader once, with the ``ITEM:`` lines skipped as
+    comments; the frames are then slices of one array. No Python work per line, which is
+    what makes line-by-line readers slow.
     """
+    path = Path(path)
     try:
-        text = Path(path).read_text()
+        with open(path, "rb") as fh:
+            head = fh.read(4096).decode(errors="replace")
+            fh.seek(0, 2)
+            size = fh.tell()
+            fh.seek(max(0, size - 1))
+            complete = fh.read(1) == b"\n"
     except OSError as exc:
         raise EngineError(f"cannot read dump {path}: {exc.strerror}") from None
-    pos, size = 0, len(text)
-    while pos < size:
-        if not text.startswith(_HEADER, pos):
-            line = text[pos:text.find("\n", pos)]
-            raise EngineError(f"{path}: expected {_HEADER!r} at byte {pos}, got {line!r}; "
-                              "is this a LAMMPS dump custom file?")
-        head_end = pos
-        for _ in range(9):
-            head_end = text.find("\n", head_end) + 1
-            if head_end == 0:
-                return
-        head = text[pos:head_end].split("\n")
-        try:
-            step, n = int(head[1]), int(head[3])
-            box = np.array([[float(v) for v in head[5 + k].split()[:2]] for k in range(3)])
-        except (IndexError, ValueError):
+    if not size:
+        return
+    if not head.startswith(_HEADER):
+        raise EngineError(f"{path}: expected {_HEADER!r} on line 1, got "
+                          f"{head.splitlines()[0]!r}; is this a LAMMPS dump custom file?")
+    at = head.find(_ATOMS)
+    if at < 0:
+        return
+    names = head[at:head.find("\n", at)].split()[2:]
+    # One spare column: LIGGGHTS ends every row with a space. A single-space separator is
+    # pandas' fastest path (a regex one is half as fast).
+    width = max(len(names), 2) + 1
+    try:
+        table = pd.read_csv(path, sep=" ", header=None, comment="I", names=range(width),
+                            dtype=float, engine="c").to_numpy()
+    except (ValueError, pd.errors.ParserError) as exc:
+        raise EngineError(f"{path}: not a readable dump ({exc})") from None
+    pos, rows = 0, len(table)
+    while pos + _NUMERIC_HEADER <= rows:
+        step, n = table[pos, 0], table[pos + 1, 0]
+        if not (np.isfinite(step) and np.isfinite(n)):
             return
-        if not head[8].startswith("ITEM: ATOMS"):
-            raise EngineError(f"{path}: expected 'ITEM: ATOMS' after timestep {step}, got "
-                              f"{head[8]!r}")
-        names = head[8].split()[2:]
-        end = text.find(_HEADER, head_end)
-        end = size if end < 0 else end
-        block = text[head_end:end]
-        # A frame cut off mid-line (or mid-number) is incomplete: its last row has no newline.
-        if n and not block.endswith("\n"):
+        n = int(n)
+        start, end = pos + _NUMERIC_HEADER, pos + _NUMERIC_HEADER + n
+        # The last frame of a file cut mid-line is incomplete even if its rows are all there.
+        if end > rows or (end == rows and not complete):
             return
-        data = np.fromstring(block, sep=" ") if n else np.empty(0)
-        if data.size != n * len(names):
-            return
-        data = data.reshape(n, len(names))
-        yield Frame(step, box, {name: data[:, k] for k, name in enumerate(names)})
+        data = table[start:end, :len(names)]
+        yield Frame(int(step), table[pos + 2:pos + 5, :2],
+                    {name: data[:, k] for k, name in enumerate(names)})
         pos = end
 
 

@@ -52,3 +52,21 @@ def test_a_file_that_is_not_a_dump_is_refused(tmp_path):
 def test_missing_file_is_an_engine_error(tmp_path):
     with pytest.raises(EngineError, match="cannot read dump"):
         read_frames(tmp_path / "none.dump")
+
+
+def test_rows_ending_in_a_space_as_liggghts_writes_them(tmp_path):
+    text = frame(0).to_dump()
+    lines = text.splitlines()
+    path = tmp_path / "f.dump"
+    path.write_text("\n".join(line + " " if i >= 9 else line
+                              for i, line in enumerate(lines)) + "\n")
+    (f,) = read_frames(path)
+    np.testing.assert_allclose(f["radius"], 0.004)
+    assert list(f.columns) == ["x", "y", "z", "radius", "vz"]
+
+
+def test_non_finite_values_are_kept_for_the_stability_check(tmp_path):
+    path = tmp_path / "f.dump"
+    path.write_text(frame(0).to_dump().replace("-0.375", "nan"))
+    (f,) = read_frames(path)
+    assert np.isnan(f["vz"][-1])
