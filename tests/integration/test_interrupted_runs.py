@@ -17,11 +17,17 @@ CLI = [sys.executable, "-m", "dem_orch.cli", "slump", "--mix", "B1", "--scene", 
        "--fidelity", "test"]
 
 
+def _as_from_a_terminal():
+    # A shell's background job inherits SIGINT ignored; a terminal's foreground job does not.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(out, profile=None):
     # Own session: the signal goes to dem-run, as from a terminal, not to pytest.
     engine = ["--engine-path", profile.executable] if profile else []
     return subprocess.Popen(CLI + engine + ["--out", str(out)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=_as_from_a_terminal)
 
 
 def _wait_for_lift_restart(out, proc, min_restarts=2, timeout=300):
