@@ -180,6 +180,11 @@ def calibrate(mix, preset, size_scale, shear_modulus, dt_fraction, dump_interval
                    f"({r['runs']} collisions)")
 
 
+#: wall element sizes (m) the trade-off tries on engines with mesh walls: twice as fine and
+#: twice as coarse as the presets' 0.02 m
+MESH_LADDER = (0.01, 0.04)
+
+
 def _mix_names(spec: str, mix_file) -> list[str]:
     from .errors import InputError
     from .mixes import load_mixes
@@ -360,7 +365,9 @@ def tradeoff(mix, base, reference, scene, engine, engine_path, jobs, out):
     from . import tradeoff as tr
     from .fidelity import load_preset
     case = _case(mix, scene, base, engine, engine_path, 1, {})
-    rungs = tr.ladder(load_preset(base), load_preset(reference))
+    # Wall element size is a knob only where the walls are meshes.
+    mesh = MESH_LADDER if getattr(case.profile.capabilities, "mesh_walls", False) else ()
+    rungs = tr.ladder(load_preset(base), load_preset(reference), mesh_sizes=mesh)
     cases = [replace(case, fidelity=r.fidelity) for r in rungs]
     outcomes, wall = _run_all(cases, out, jobs, "tradeoff")
     df = tr.table(rungs, [o.metrics for o in outcomes])

@@ -24,9 +24,15 @@ class Rung:
     fidelity: Fidelity
 
 
+def _numbers(f: Fidelity) -> dict:
+    return {k: v for k, v in f.as_dict().items() if k != "name"}
+
+
 def ladder(base: Fidelity, reference: Fidelity, sizes=(2.5, 2.0, 1.5), moduli=(1e8,),
-           dt_fractions=(0.15, 0.05)) -> list[Rung]:
-    """One knob at a time away from ``base``, plus the reference itself."""
+           dt_fractions=(0.15, 0.05), mesh_sizes=()) -> list[Rung]:
+    """One knob at a time away from ``base``, plus the reference itself. A rung equal in
+    every number to the reference is left out: it would run the reference twice.
+    ``mesh_sizes`` (m) only matter to engines with mesh walls."""
     rungs = [Rung("base", base)]
     for s in sizes:
         if s != base.size_scale:
@@ -37,6 +43,10 @@ def ladder(base: Fidelity, reference: Fidelity, sizes=(2.5, 2.0, 1.5), moduli=(1
     for f in dt_fractions:
         if f != base.dt_fraction:
             rungs.append(Rung("timestep", base.replace(name=f"dt{f:g}", dt_fraction=f)))
+    for h in mesh_sizes:
+        if h != base.mesh_size:
+            rungs.append(Rung("mesh size", base.replace(name=f"mesh{h:g}", mesh_size=h)))
+    rungs = [r for r in rungs if _numbers(r.fidelity) != _numbers(reference)]
     rungs.append(Rung("reference", reference))
     return rungs
 
@@ -77,7 +87,7 @@ def table(rungs: list[Rung], results: list[dict]) -> pd.DataFrame:
 def plot(df: pd.DataFrame, path: Path, title: str) -> None:
     fig, axes = plt.subplots(1, 3, figsize=(12, 4), dpi=120)
     markers = {"base": "o", "size scale": "s", "shear modulus": "^", "timestep": "v",
-               "reference": "*"}
+               "mesh size": "D", "reference": "*"}
     for ax, col, label in zip(axes, ("d_slump_mm", "d_slump_flow_mm", "max_curve_dev_mm"),
                               ("|Δ slump| (mm)", "|Δ slump flow| (mm)",
                                "max |Δ curve| (mm)")):
