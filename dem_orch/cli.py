@@ -223,14 +223,14 @@ def batch_options(f):
 
 
 def _batch_cases(mix_spec, preset, scene, engine, engine_path, mix_file, seeds=(1,)):
+    """One case per mix and seed; the engine is detected and the scene loaded once."""
+    from dataclasses import replace
+
+    from .mixes import load_mix
     names = _mix_names(mix_spec, mix_file)
     first = _case(names[0], scene, preset, engine, engine_path, seeds[0], {}, mix_file)
-    out = []
-    for name in names:
-        for seed in seeds:
-            out.append(_case(name, scene, preset, engine, engine_path, seed, {}, mix_file)
-                       if (name, seed) != (names[0], seeds[0]) else first)
-    return out
+    return [replace(first, mix=load_mix(name, mix_file), seed=seed)
+            for name in names for seed in seeds]
 
 
 def _run_all(cases, out, jobs, desc):

@@ -6,7 +6,7 @@ with a one-line error naming the cause and the fix."""
 import pytest
 
 from dem_orch import stability
-from dem_orch.errors import DemOrchError, InputError, RunUnstable
+from dem_orch.errors import DemOrchError, RunUnstable
 from dem_orch.run import run_slump
 
 pytestmark = pytest.mark.engine
@@ -69,13 +69,21 @@ def test_extreme_setting_is_stable_or_refused(name, fid, mix, expected, make_cas
 
 def test_in_run_checks_catch_what_the_preflight_would_have_refused(
         make_case, lammps_profile, tmp_path, monkeypatch):
-    # With the pre-flight check switched off, dt = 1.0 T_R reaches the engine: the run must
-    # still be stopped (energy watch, overlap check or lost grains), never yield metrics.
+    # With the pre-flight check switched off, dt = 1.0 T_R reaches the engine. On LAMMPS 2021
+    # (tsuji damping) it blows up and the energy watch must stop it; on 2025 (viscoelastic
+    # damping) it was measured to stay bounded, and then its result must still pass every
+    # stability criterion. Either way no unstable run yields metrics.
     monkeypatch.setattr(stability, "MIN_STEPS_PER_CONTACT", 0)
     case = make_case(lammps_profile, dt_fraction=1.0)
-    with pytest.raises((RunUnstable, InputError)) as err:
-        run_slump(case, tmp_path, progress=False)
-    print(f"\ndt 1.0 T_R without pre-flight: {err.value}")
-    assert "--dt-fraction" in str(err.value)
-    (directory,) = tmp_path.iterdir()
-    assert not (directory / "metrics.json").exists()
+    try:
+        m = run_slump(case, tmp_path, progress=False)
+    except RunUnstable as exc:
+        print(f"\ndt 1.0 T_R without pre-flight: {exc}")
+        assert "--dt-fraction" in str(exc) and "\n" not in str(exc)
+        (directory,) = tmp_path.iterdir()
+        assert not (directory / "metrics.json").exists()
+        return
+    print(f"\ndt 1.0 T_R without pre-flight ran: slump {1e3 * m['slump']:.0f} mm, flow "
+          f"{1e3 * m['slump_flow']:.0f} mm, max overlap {m['max_overlap_fraction']:.1%}")
+    assert lammps_profile.capabilities.damping != "tsuji", "tsuji at dt = T_R was not caught"
+    _stable(m)
