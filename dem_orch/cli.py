@@ -248,6 +248,11 @@ def _run_all(cases, out, jobs, desc):
     return outcomes, time.perf_counter() - t0
 
 
+def _beside(stem: Path, suffix: str) -> Path:
+    """``stem`` + ``suffix``; not ``with_suffix``: build keys such as liggghts-3.8.0 hold dots."""
+    return stem.with_name(stem.name + suffix)
+
+
 def _profile_record(profile) -> dict:
     return {"engine": profile.engine, "version": profile.version, "key": profile.key}
 
@@ -332,10 +337,10 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, jobs, out):
     stats = va.statistics(df)
     out.mkdir(parents=True, exist_ok=True)
     stem = out / f"validate-{cases[0].scene.name}-{preset}-{cases[0].profile.key}"
-    df.to_csv(stem.with_suffix(".csv"), index=False, float_format="%.4g")
+    df.to_csv(_beside(stem, ".csv"), index=False, float_format="%.4g")
     stats.to_csv(stem.with_name(stem.name + "-stats.csv"), index=False, float_format="%.4g")
     profile = cases[0].profile
-    va.plot(df, stem.with_suffix(".png"), f"{profile.engine} {profile.version}, preset {preset}")
+    va.plot(df, _beside(stem, ".png"), f"{profile.engine} {profile.version}, preset {preset}")
     show = df.assign(simulated=(1e3 * df["simulated"]).round(0),
                      measured=(1e3 * df["measured"]).round(0),
                      deviation=(100 * df["deviation"]).round(1))
@@ -373,8 +378,8 @@ def tradeoff(mix, base, reference, scene, engine, engine_path, jobs, out):
     df = tr.table(rungs, [o.metrics for o in outcomes])
     out.mkdir(parents=True, exist_ok=True)
     stem = out / f"tradeoff-{case.scene.name}-{mix}-{case.profile.key}"
-    df.to_csv(stem.with_suffix(".csv"), index=False, float_format="%.4g")
-    tr.plot(df, stem.with_suffix(".png"), f"{case.profile.engine} {case.profile.version}, "
+    df.to_csv(_beside(stem, ".csv"), index=False, float_format="%.4g")
+    tr.plot(df, _beside(stem, ".png"), f"{case.profile.engine} {case.profile.version}, "
             f"mix {mix}: cost against deviation from the {reference} preset")
     cols = ["fidelity", "particles", "cpu_s", "slump_mm", "slump_flow_mm", "t500_s",
             "d_slump_mm", "d_slump_flow_mm", "d_t500_s", "max_curve_dev_mm"]
