@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -85,7 +84,7 @@ def _scene(scene: str, overrides: dict):
 
 def _mix(mix: str, mix_file, overrides: dict):
     from .errors import InputError
-    from .mixes import Mix, load_mix
+    from .mixes import load_mix
     chosen = load_mix(mix, mix_file)
     unknown = set(overrides) - set(chosen.as_dict()) | ({"name"} & set(overrides))
     if unknown:

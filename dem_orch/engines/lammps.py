@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from .. import physics as ph
 from ..fidelity import Fidelity
 from ..mixes import Material, Mix, SizeDistribution
-from ..packing import Packing, place
+from ..packing import place
 from ..scenes import SlumpScene
 from .deck import Deck, environment, slump_meta
 from .profiles import EngineProfile

@@ -61,7 +61,7 @@ class SlumpScene:
         if self.funnel_top_diameter <= self.cone_top_diameter:
             raise bad("funnel_top_diameter", f"> cone_top_diameter ({self.cone_top_diameter})")
         if not self.insert_packing < self.settled_packing < 0.74:
-            raise bad("settled_packing", f"insert_packing < φ < 0.74 (sphere packing limit)")
+            raise bad("settled_packing", "insert_packing < φ < 0.74 (sphere packing limit)")
         if self.insert_packing > 0.4:
             raise bad("insert_packing", "<= 0.4 (random placement jams above it)")
         if self.overfill < 1.0:
