@@ -158,17 +158,30 @@ def render_slump(mix: Mix, scene: SlumpScene, fidelity: Fidelity, profile: Engin
     return Deck("slump.in", text, files, meta)
 
 
-def render_collision(kind: str, contact: Contact, radius: float, density: float,
-                     speed: float, dt_fraction: float, shear_modulus: float,
-                     poisson: float) -> Deck:
-    """Head-on collision of two equal spheres (pp) or a sphere on the plate (pw) at
-    ``speed`` (m/s, relative); prints the rebound velocity."""
+#: surface gap (fraction of R) the bodies start apart: touching within a few steps
+COLLISION_GAP = 0.05
+
+
+def collision_kinematics(kind: str, contact, radius: float, density: float,
+                         speed: float, dt_fraction: float, shear_modulus: float,
+                         poisson: float) -> tuple[float, float, float]:
+    """Timestep (s), undamped Hertz contact time (s) and starting gap (m) of a two-body
+    collision deck, the same for every engine (``contact``: any engine's, for its e_eff)."""
     dt = ph.timestep(dt_fraction, radius, density, shear_modulus, poisson)
     r_eff = ph.effective_radius(radius, radius if kind == "pp" else None)
     m = ph.sphere_mass(radius, density)
     m_eff = ph.effective_mass(m, m if kind == "pp" else None)
     t_h = ph.hertz_contact_time(m_eff, r_eff, contact.e_eff, speed)
-    gap = 0.05 * radius
+    return dt, t_h, COLLISION_GAP * radius
+
+
+def render_collision(kind: str, contact: Contact, radius: float, density: float,
+                     speed: float, dt_fraction: float, shear_modulus: float,
+                     poisson: float) -> Deck:
+    """Head-on collision of two equal spheres (pp) or a sphere on the plate (pw) at
+    ``speed`` (m/s, relative); prints the rebound velocity."""
+    dt, t_h, gap = collision_kinematics(kind, contact, radius, density, speed, dt_fraction,
+                                        shear_modulus, poisson)
     # Approach, several contact times, then enough travel to clear the JKR neck.
     t_total = gap / speed + 5 * t_h + 0.2 * radius / speed
     ctx = {"kind": kind, "c": contact, "radius": radius, "density": density, "speed": speed,

@@ -46,8 +46,9 @@ from ..scenes import SlumpScene
 from .deck import Deck, environment, slump_meta
 # The same thermo, dump layout, markers and restart names as LAMMPS: one reader and one run
 # logic serve both engines.
-from .lammps import (DUMP_COLUMNS, LIFT_STEP_FILE, RESTART_PREFIX, Resume, engine_error,
-                     progress_rows, progress_time, slump_numerics, thermo_rows)
+from .lammps import (DUMP_COLUMNS, LIFT_STEP_FILE, RESTART_PREFIX, Resume,
+                     collision_kinematics, engine_error, progress_rows, progress_time,
+                     slump_numerics, thermo_rows)
 from .profiles import MESH_WALL_FIXES, EngineProfile
 
 __all__ = ["Contact", "contacts", "render_collision", "render_pulloff", "pulloff_plan",
@@ -154,12 +155,8 @@ def render_collision(kind: str, contact: Contact, radius: float, density: float,
                      poisson: float) -> Deck:
     """Head-on collision of two equal spheres (pp) or a sphere on the plate (pw) at
     ``speed`` (m/s, relative); prints the rebound velocity and the final surface gap (m)."""
-    dt = ph.timestep(dt_fraction, radius, density, shear_modulus, poisson)
-    r_eff = ph.effective_radius(radius, radius if kind == "pp" else None)
-    m = ph.sphere_mass(radius, density)
-    m_eff = ph.effective_mass(m, m if kind == "pp" else None)
-    t_h = ph.hertz_contact_time(m_eff, r_eff, contact.e_eff, speed)
-    gap = 0.05 * radius
+    dt, t_h, gap = collision_kinematics(kind, contact, radius, density, speed, dt_fraction,
+                                        shear_modulus, poisson)
     # Approach, then several contact times: SJKR ends with the overlap, no neck to clear,
     # but its attraction lengthens the contact beyond the Hertz time.
     t_total = gap / speed + 5 * t_h
