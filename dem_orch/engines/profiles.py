@@ -7,6 +7,7 @@ import os
 import re
 import shutil
 import subprocess
+import tempfile
 from dataclasses import dataclass, field, replace
 from datetime import date, datetime
 
@@ -204,8 +205,12 @@ def capabilities_for(engine: str, released):
 def probe(engine: str, executable: str) -> EngineProfile:
     """Run ``executable -h`` and build its profile; refuses a build lacking required styles."""
     try:
-        out = subprocess.run([executable, "-h"], capture_output=True, text=True, timeout=60,
-                             stdin=subprocess.DEVNULL)
+        # In a scratch directory: LIGGGHTS writes a log file even for -h.
+        # A relative path must not change meaning in the scratch directory.
+        exe = os.path.abspath(executable) if os.sep in executable else executable
+        with tempfile.TemporaryDirectory(prefix="dem_orch-probe-") as scratch:
+            out = subprocess.run([exe, "-h"], capture_output=True, text=True,
+                                 timeout=60, stdin=subprocess.DEVNULL, cwd=scratch)
     except (OSError, subprocess.TimeoutExpired) as exc:
         raise EngineNotFound(f"cannot run {executable}: {exc}; check the path or reinstall "
                              "the engine") from None
@@ -216,7 +221,7 @@ def probe(engine: str, executable: str) -> EngineProfile:
             raise EngineNotFound(f"{executable} ({version}) lacks {kind} styles "
                                  f"{sorted(missing)}; use a build with the GRANULAR package")
     caps = _with_styles(capabilities_for(engine, since), styles)
-    return EngineProfile(engine, executable, version, released, styles, caps)
+    return EngineProfile(engine, exe, version, released, styles, caps)
 
 
 def find_engines(engine: str = "lammps") -> list[str]:
