@@ -33,19 +33,14 @@ def ladder(base: Fidelity, reference: Fidelity, sizes=(2.5, 2.0, 1.5), moduli=(1
     """One knob at a time away from ``base``, plus the reference itself. A rung equal in
     every number to the reference is left out: it would run the reference twice.
     ``mesh_sizes`` (m) only matter to engines with mesh walls."""
+    knobs = (("size scale", "size_scale", sizes, "s{:g}"),
+             ("shear modulus", "shear_modulus", moduli, "G{:.0e}"),
+             ("timestep", "dt_fraction", dt_fractions, "dt{:g}"),
+             ("mesh size", "mesh_size", mesh_sizes, "mesh{:g}"))
     rungs = [Rung("base", base)]
-    for s in sizes:
-        if s != base.size_scale:
-            rungs.append(Rung("size scale", base.replace(name=f"s{s:g}", size_scale=s)))
-    for g in moduli:
-        if g != base.shear_modulus:
-            rungs.append(Rung("shear modulus", base.replace(name=f"G{g:.0e}", shear_modulus=g)))
-    for f in dt_fractions:
-        if f != base.dt_fraction:
-            rungs.append(Rung("timestep", base.replace(name=f"dt{f:g}", dt_fraction=f)))
-    for h in mesh_sizes:
-        if h != base.mesh_size:
-            rungs.append(Rung("mesh size", base.replace(name=f"mesh{h:g}", mesh_size=h)))
+    for knob, field_, values, name in knobs:
+        rungs += [Rung(knob, base.replace(name=name.format(v), **{field_: v}))
+                  for v in values if v != getattr(base, field_)]
     rungs = [r for r in rungs if _numbers(r.fidelity) != _numbers(reference)]
     rungs.append(Rung("reference", reference))
     return rungs

@@ -34,3 +34,23 @@ def _make_case(profile, mix="B1", scene="slump_small", preset="test", seed=1, **
 def make_case():
     """Builds a Case: (profile, mix, scene, preset, seed, **fidelity overrides)."""
     return _make_case
+
+
+def _check_small_heap(m: dict) -> None:
+    """Physical bounds of a finished run on the half-size scene (150 mm cone, 100 mm base):
+    a cohesive heap slumps but does not vanish, and spreads beyond the base but not past the
+    plate; the strike-off leaves the top within one grain of the cone top; every size class
+    is present in about its volume fraction."""
+    assert 0.0 < m["slump"] < 0.150
+    assert 0.100 < m["slump_flow"] < 0.500
+    assert 100 < m["particles"] < 1000
+    assert m["lost_grains"] <= 0.01 * m["particles"]
+    assert m["initial_top"] == pytest.approx(0.150, abs=0.02)
+    for want, got in zip(m["size_fractions_target"], m["size_fractions_achieved"]):
+        assert got == pytest.approx(want, abs=0.08)
+
+
+@pytest.fixture
+def check_small_heap():
+    """The physical bounds every engine's half-size run must meet (``_check_small_heap``)."""
+    return _check_small_heap

@@ -70,19 +70,10 @@ def test_deck_is_the_liggghts_one(small_run):
     assert state["engine"]["key"] == "liggghts-3.8.0"
 
 
-def test_heap_slumps_and_spreads_within_physical_bounds(small_run):
+def test_heap_slumps_and_spreads_within_physical_bounds(small_run, check_small_heap):
     _, d = small_run
     m = json.loads((d / "metrics.json").read_text())
-    # Half-size cone: 150 mm high, 100 mm base. A cohesive heap slumps but does not vanish,
-    # and spreads beyond the base but not past the plate.
-    assert 0.0 < m["slump"] < 0.150
-    assert 0.100 < m["slump_flow"] < 0.500
-    assert 100 < m["particles"] < 1000
-    assert m["lost_grains"] <= 0.01 * m["particles"]
-    # The strike-off leaves the top within one grain of the cone top.
-    assert m["initial_top"] == pytest.approx(0.150, abs=0.02)
-    for want, got in zip(m["size_fractions_target"], m["size_fractions_achieved"]):
-        assert got == pytest.approx(want, abs=0.08)
+    check_small_heap(m)
     # The heap came to rest before the cap: the run ended on the rest criterion.
     assert m["flow_time"] < 3.0
     # Calibrated restitution with SJKR on, as for LAMMPS.

@@ -38,20 +38,9 @@ def test_run_directory_holds_deck_log_dumps_and_results(small_run):
     assert json.loads((d / "status.json").read_text())["state"] == "done"
 
 
-def test_heap_slumps_and_spreads_within_physical_bounds(small_run):
+def test_heap_slumps_and_spreads_within_physical_bounds(small_run, check_small_heap):
     _, d = small_run
-    m = json.loads((d / "metrics.json").read_text())
-    # Half-size cone: 150 mm high, 100 mm base. A cohesive heap slumps but does not vanish,
-    # and spreads beyond the base but not past the plate.
-    assert 0.0 < m["slump"] < 0.150
-    assert 0.100 < m["slump_flow"] < 0.500
-    assert 100 < m["particles"] < 1000
-    assert m["lost_grains"] <= 0.01 * m["particles"]
-    # The strike-off leaves the top within one grain of the cone top.
-    assert m["initial_top"] == pytest.approx(0.150, abs=0.02)
-    # Every size class is present in about its volume fraction.
-    for want, got in zip(m["size_fractions_target"], m["size_fractions_achieved"]):
-        assert got == pytest.approx(want, abs=0.08)
+    check_small_heap(json.loads((d / "metrics.json").read_text()))
 
 
 def test_curve_grows_monotonically_within_scatter(small_run):
