@@ -23,16 +23,11 @@ from dem_orch.run import Case, run_slump
 from dem_orch.scenes import load_scene
 
 
-def particle_steps(log: Path) -> int:
+def particle_steps(log: Path, engine: str) -> int:
     """Σ grains × steps over the thermo rows (step, time, atoms, ke, vrms) of a run's log."""
-    rows = []
-    for line in log.read_text(errors="replace").splitlines():
-        parts = line.split()
-        if len(parts) == 5 and parts[0].isdigit():
-            try:
-                rows.append((int(parts[0]), int(float(parts[2]))))
-            except ValueError:
-                continue
+    tpl = template(engine)
+    rows = [(r[0], int(r[2])) for r in map(tpl.thermo_row,
+                                           log.read_text(errors="replace").splitlines()) if r]
     return sum((s1 - s0) * n0 for (s0, n0), (s1, _) in zip(rows, rows[1:]))
 
 
@@ -55,7 +50,7 @@ def main() -> None:
             with tempfile.TemporaryDirectory() as tmp:
                 m = run_slump(case, Path(tmp), progress=False)
                 log = Path(m["run_dir"]) / template(engine).LOG
-                us = 1e6 * m["engine_time"] / particle_steps(log)
+                us = 1e6 * m["engine_time"] / particle_steps(log, engine)
             overhead = 1 - m["engine_time"] / m["wall_time"]
             print(f"{profile.describe()[:47]:<48}{m['particles']:7d}{m['wall_time']:8.1f}"
                   f"{m['engine_time']:9.1f}{us:10.3f}{overhead:9.1%}")

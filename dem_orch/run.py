@@ -335,9 +335,15 @@ def _run_with_progress(case: Case, deck, deck_path: Path, log: str, progress: bo
         prune_restarts(deck_path.parent, case.template)
 
     watch = stability.EnergyWatch(deck.meta["potential_energy"], case.fidelity.dt_fraction)
+
+    def monitor(line: str) -> None:
+        row = case.template.thermo_row(line)
+        if row is not None:
+            watch(row[1], row[3])
+
     try:
         return run_engine(case.profile, deck_path, total_time=total, progress=advance,
-                          monitor=watch.line, log=log, processes=case.processes)
+                          monitor=monitor, log=log, processes=case.processes)
     finally:
         bar.close()
 

@@ -86,17 +86,6 @@ class EnergyWatch:
         self.bound = ENERGY_MARGIN * bound
         self.dt_fraction = dt_fraction
 
-    def line(self, line: str) -> None:
-        """Check one line of engine output if it is a slump thermo row (step, t, atoms, ke,
-        vrms)."""
-        parts = line.split()
-        if len(parts) == 5 and parts[0].isdigit():
-            try:
-                t, ke = float(parts[1]), float(parts[3])
-            except ValueError:
-                return
-            self(t, ke)
-
     def __call__(self, t: float, ke: float) -> None:
         if not math.isfinite(ke) or ke > self.bound:
             raise RunUnstable(f"kinetic energy {ke:.3g} J at t = {t:.3f} s exceeds all the "

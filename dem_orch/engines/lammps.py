@@ -238,12 +238,19 @@ def progress_rows(text: str) -> int:
 _STAGE = re.compile(r"^DEMORCH_STAGE (\w+)")
 
 
-def progress_time(line: str) -> float | None:
-    """Simulated time (s) from a slump thermo row (step, time, atoms, ke, vrms)."""
+def thermo_row(line: str) -> tuple[int, float, float, float, float] | None:
+    """A slump thermo row (step, simulated time s, atoms, kinetic energy J, rms speed m/s),
+    or None for any other line of the engine's output."""
     parts = line.split()
     if len(parts) == 5 and parts[0].isdigit():
         try:
-            return float(parts[1])
+            return (int(parts[0]), *(float(p) for p in parts[1:]))
         except ValueError:
             return None
     return None
+
+
+def progress_time(line: str) -> float | None:
+    """Simulated time (s) from a slump thermo row."""
+    row = thermo_row(line)
+    return None if row is None else row[1]

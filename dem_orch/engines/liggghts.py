@@ -48,13 +48,13 @@ from .deck import Deck, environment, slump_meta
 # logic serve both engines.
 from .lammps import (DUMP_COLUMNS, LIFT_STEP_FILE, RESTART_PREFIX, Resume,
                      collision_kinematics, engine_error, progress_rows, progress_time,
-                     slump_numerics, thermo_rows)
+                     slump_numerics, thermo_row, thermo_rows)
 from .profiles import MESH_WALL_FIXES, EngineProfile
 
 __all__ = ["Contact", "contacts", "render_collision", "render_pulloff", "pulloff_plan",
            "render_slump", "slump_walls", "log_name", "Resume",
            "DUMP_COLUMNS", "LIFT_STEP_FILE", "RESTART_PREFIX", "command", "engine_error",
-           "progress_rows", "progress_time", "thermo_rows"]
+           "progress_rows", "progress_time", "thermo_row", "thermo_rows"]
 
 COHESION = "sjkr"
 ROLLING = "epsd2"
