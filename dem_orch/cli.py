@@ -47,9 +47,14 @@ def main(args=None) -> None:
         sys.exit(exc.exit_code)
 
 
-def _fidelity(preset: str, overrides: dict):
+def _scene_name(scene: str) -> str:
+    """The name a scene argument (a name or a .toml path) gives its scene."""
+    return Path(scene).stem if scene.endswith(".toml") else scene
+
+
+def _fidelity(preset: str, overrides: dict, scene: str | None = None):
     from .fidelity import load_preset
-    fid = load_preset(preset)
+    fid = load_preset(preset, _scene_name(scene) if scene else None)
     changes = {k: v for k, v in overrides.items() if v is not None}
     return fid.replace(name=fid.name + ("+" if changes else ""), **changes) if changes else fid
 
@@ -104,7 +109,8 @@ def _case(mix: str, scene: str, preset: str, engine: str, engine_path, seed: int
     changes = _settings(settings)
     materials = load_materials()
     return Case(mix=_mix(mix, mix_file, changes["mix"]), scene=_scene(scene, changes["scene"]),
-                fidelity=_fidelity(preset, overrides), profile=detect(engine, engine_path),
+                fidelity=_fidelity(preset, overrides, scene),
+                profile=detect(engine, engine_path),
                 glass=materials["glass"], steel=materials["steel"], psd=load_psd(), seed=seed)
 
 
@@ -195,6 +201,16 @@ def slump(scene, **options):
 def jring(scene, **options):
     """Run the J-Ring test for one mix (and its paired slump run) and print the J-Ring slump
     flow, t500, blocking step and passing ability."""
+    _run(scene, **options)
+
+
+@cli.command()
+@scene_option("vfunnel")
+@run_options
+def vfunnel(scene, **options):
+    """Run the V-funnel test for one mix and print the outflow time T_V (three ways), the
+    steady mass flow rate and any blockage. The full funnel has presets of its own (its
+    outlet refuses the slump's coarse grains; see `dem-run list`)."""
     _run(scene, **options)
 
 
@@ -475,7 +491,9 @@ def tradeoff(mix, base, reference, scene, engine, engine_path, jobs, out):
     # Wall element size is a knob only where the walls are meshes.
     mesh = MESH_LADDER if getattr(case.profile.capabilities, "mesh_walls", False) else ()
     rungs = []
-    for r in tr.ladder(load_preset(base), load_preset(reference), mesh_sizes=mesh):
+    name = _scene_name(scene)
+    for r in tr.ladder(load_preset(base, name), load_preset(reference, name),
+                       mesh_sizes=mesh):
         try:
             case.scene.check(replace(case, fidelity=r.fidelity).resolve())
             rungs.append(r)
@@ -505,7 +523,7 @@ def meshes(scene, preset, mesh_size):
     """Generate (or reuse) the scene's wall meshes and print their checks."""
     from . import meshes as ms
     from .mixes import load_psd
-    fid = _fidelity(preset, {"mesh_size": mesh_size})
+    fid = _fidelity(preset, {"mesh_size": mesh_size}, scene)
     sc = _scene(scene, {})
     walls = sc.walls(load_psd().scaled(fid.size_scale))
     paths = ms.wall_meshes({w.name: w.shape for w in walls}, fid.mesh_size, ms.default_cache())
@@ -517,11 +535,16 @@ def meshes(scene, preset, mesh_size):
                    f"  {paths[w.name]}")
 
 
+def _knobs(p) -> str:
+    return (f"size ×{p.size_scale:g}, G {p.shear_modulus:.3g} Pa, dt {p.dt_fraction:g} T_R, "
+            f"frames every {p.dump_interval:g} s")
+
+
 @cli.command(name="list")
 def list_() -> None:
     """List scenes, mixes, fidelity presets and the engines found on this machine."""
     from .engines.profiles import EXECUTABLES, find_engines, probe
-    from .fidelity import load_presets, preset_notes
+    from .fidelity import load_presets, preset_notes, scene_overrides
     from .mixes import load_mixes
     from .scenes import available
     click.echo("scenes:  " + ", ".join(f"{n} ({k})" for n, k in available().items()))
@@ -529,8 +552,12 @@ def list_() -> None:
     notes = preset_notes()
     click.echo("presets:")
     for name, p in load_presets().items():
-        click.echo(f"  {name:<8} size ×{p.size_scale:g}, G {p.shear_modulus:.3g} Pa, "
-                   f"dt {p.dt_fraction:g} T_R, frames every {p.dump_interval:g} s — {notes[name]}")
+        click.echo(f"  {name:<8} {_knobs(p)} — {notes[name]}")
+    for scene, own in scene_overrides().items():
+        click.echo(f"presets of scene {scene} (where they differ):")
+        presets, notes = load_presets(scene=scene), preset_notes(scene=scene)
+        for name in own:
+            click.echo(f"  {name:<8} {_knobs(presets[name])} — {notes[name]}")
     click.echo("engines:")
     for engine in EXECUTABLES:
         found = find_engines(engine)

@@ -66,48 +66,84 @@ class Fidelity:
         return asdict(self)
 
 
-def _preset_tables(path: Path | None) -> tuple[Path, dict[str, dict]]:
+def _preset_tables(path: Path | None) -> tuple[Path, dict[str, dict], dict[str, dict]]:
     """The checked ``[preset.<name>]`` tables of a fidelity file (default
-    ``cases/fidelity.toml``): only known keys, every number a number, ``note`` text."""
+    ``cases/fidelity.toml``) and its ``[scene.<scene>.<preset>]`` overrides: only known keys,
+    every number a number, ``note`` text; an override names a preset of the file."""
     path = Path(path) if path else CASES / "fidelity.toml"
     data = _read_toml(path, "fidelity file")
     numbers = [f.name for f in fields(Fidelity) if f.name != "name"]
-    _table(path, "the top level", data, ["preset"], ["preset"])
+    _table(path, "the top level", data, ["preset", "scene"], ["preset"])
     presets = data["preset"]
     if not isinstance(presets, dict) or not presets:
         raise InputError(f"{_path(path)}: no presets; add a [preset.<name>] table with "
                          f"{', '.join(numbers)}")
     for name, values in presets.items():
-        if not PRESET_NAME.fullmatch(name):
-            raise InputError(f"{_path(path)}: preset name {_key(name)} is not allowed; use 1–40 "
-                             "letters, digits, '_', '-' or '.', starting with a letter, digit "
-                             "or '_'")
-        where = f"[preset.{name}]"
-        _table(path, where, values, [*numbers, "note"], numbers)
-        note = values.get("note", "")
-        if not isinstance(note, str):
-            raise InputError(f"{_path(path)}: {where} note = {_shown(note)} is not text; write "
-                             'note = "<text>"')
-    return path, presets
+        _preset_name(path, name)
+        _table_with_note(path, f"[preset.{name}]", values, numbers, numbers)
+    scenes = data.get("scene", {})
+    _table(path, "[scene]", scenes, scenes.keys() if isinstance(scenes, dict) else ())
+    for scene, table in scenes.items():
+        _table(path, f"[scene.{scene}]", table, presets.keys())
+        for name, values in table.items():
+            where = f"[scene.{scene}.{name}]"
+            _table_with_note(path, where, values, numbers)
+            # Checked whichever scene is asked for: a bad override fails every load alike.
+            merged = presets[name] | values
+            _in_file(path, Fidelity, name=name,
+                     **{k: _number(path, f"{where} {k}" if k in values else
+                                   f"[preset.{name}] {k}", merged[k]) for k in numbers})
+    return path, presets, scenes
 
 
-def load_presets(path: Path | None = None) -> dict[str, Fidelity]:
-    """The named presets of a fidelity file (default ``cases/fidelity.toml``)."""
-    path, presets = _preset_tables(path)
+def _preset_name(path: Path, name: str) -> None:
+    if not PRESET_NAME.fullmatch(name):
+        raise InputError(f"{_path(path)}: preset name {_key(name)} is not allowed; use 1–40 "
+                         "letters, digits, '_', '-' or '.', starting with a letter, digit or "
+                         "'_'")
+
+
+def _table_with_note(path: Path, where: str, values, numbers, required=()) -> None:
+    _table(path, where, values, [*numbers, "note"], required)
+    note = values.get("note", "")
+    if not isinstance(note, str):
+        raise InputError(f"{_path(path)}: {where} note = {_shown(note)} is not text; write "
+                         'note = "<text>"')
+
+
+def _merged(presets: dict, scenes: dict, scene: str | None) -> dict[str, dict]:
+    """Each preset's table with ``scene``'s overrides over it (its note too, if it has one)."""
+    own = scenes.get(scene, {}) if scene else {}
+    return {name: values | own.get(name, {}) for name, values in presets.items()}
+
+
+def load_presets(path: Path | None = None, scene: str | None = None) -> dict[str, Fidelity]:
+    """The named presets of a fidelity file (default ``cases/fidelity.toml``), as they apply
+    to the scene named ``scene``: its ``[scene.<scene>.<preset>]`` tables replace the knobs
+    they give (a scene whose gaps refuse the general preset's coarse grains has its own)."""
+    path, presets, scenes = _preset_tables(path)
     numbers = [f.name for f in fields(Fidelity) if f.name != "name"]
     return {name: _in_file(path, Fidelity, name=name,
                            **{k: _number(path, f"[preset.{name}] {k}", values[k])
                               for k in numbers})
-            for name, values in presets.items()}
+            for name, values in _merged(presets, scenes, scene).items()}
 
 
-def load_preset(name: str) -> Fidelity:
-    presets = load_presets()
+def load_preset(name: str, scene: str | None = None) -> Fidelity:
+    """Preset ``name`` as it applies to the scene named ``scene`` (see load_presets)."""
+    presets = load_presets(scene=scene)
     if name not in presets:
         raise InputError(f"unknown fidelity preset {_shown(name)}; presets: {', '.join(presets)}")
     return presets[name]
 
 
-def preset_notes(path: Path | None = None) -> dict[str, str]:
-    """Each preset's ``note`` (empty when it has none)."""
-    return {k: v.get("note", "") for k, v in _preset_tables(path)[1].items()}
+def preset_notes(path: Path | None = None, scene: str | None = None) -> dict[str, str]:
+    """Each preset's ``note`` for ``scene`` (empty when it has none)."""
+    _, presets, scenes = _preset_tables(path)
+    return {k: v.get("note", "") for k, v in _merged(presets, scenes, scene).items()}
+
+
+def scene_overrides(path: Path | None = None) -> dict[str, dict[str, dict]]:
+    """Scene name → preset → the knobs (and note) its ``[scene.<scene>.<preset>]`` table
+    replaces."""
+    return _preset_tables(path)[2]

@@ -26,6 +26,13 @@ directly with numpy, not with gmsh: its vertices are placed off the circle (see
 :func:`bar_apothem`), so gmsh would only connect points computed here, and a structured gmsh
 mesh of a cylinder puts its nodes on the circle and splits the cap's cocircular nodes by
 arbitrary ties; the numpy prism is exact and the same on every machine.
+
+Flat walls. The V-funnel, its gate and its collar have only flat faces, which any
+triangulation of their polygons reproduces exactly: each is meshed directly with numpy, one
+polygon a face cut into the fewest triangles, whatever the mesh_size (16 triangles for the
+funnel, 2 for the gate, 8 for the collar). The funnel is one conforming mesh (neighbouring
+faces share their edge's vertices), so LIGGGHTS treats each bend as one edge of one wall:
+no seam between the sloped walls and the outlet counts a contact twice.
 """
 
 from __future__ import annotations
@@ -46,14 +53,15 @@ import numpy as np
 
 from .errors import InputError
 from .paths import MESHES
-from .shapes import Bars, Frustum, Plate, Shape, frustum_lateral_area
+from .shapes import Bars, Frustum, Gate, Plate, RectTube, Shape, VFunnel, frustum_lateral_area
 
 __all__ = ["AREA_TOLERANCE", "BAR_AREA_SHARE", "BAR_MIN_ANGLE", "BBOX_TOLERANCE", "Bars",
-           "DEGENERATE_TOLERANCE", "Frustum", "MAX_EXTENT", "MESHER_VERSION", "MeshReport",
-           "PLATE_DIVISIONS", "Plate", "Shape", "bar_apothem", "bar_rows", "bar_sides",
+           "DEGENERATE_TOLERANCE", "EXACT", "FLAT_SHAPES", "Frustum", "Gate", "MAX_EXTENT", "MESHER_VERSION", "MeshReport",
+           "PLATE_DIVISIONS", "Plate", "RectTube", "Shape", "VFunnel", "bar_apothem", "bar_rows", "bar_sides",
            "bar_triangles", "check_stl", "default_cache", "element_size",
-           "frustum_lateral_area", "max_mesh_size", "mesh_bars", "mesh_frustum", "mesh_plate",
-           "mesh_shape", "polygon_sides", "wall_meshes", "write_stl"]
+           "frustum_lateral_area", "max_mesh_size", "mesh_bars", "mesh_frustum", "mesh_gate",
+           "mesh_plate", "mesh_shape", "mesh_tube", "mesh_vfunnel", "polygon_sides",
+           "wall_meshes", "write_stl"]
 
 #: Part of every cache key: bump it whenever a change here changes the triangles written.
 MESHER_VERSION = 1
@@ -83,6 +91,11 @@ BAR_AREA_SHARE = 0.5
 #: 3.8.0 reports a mesh element as highly skewed. A J-Ring bar's full-height triangles
 #: (3.0 mm by 100 mm) have 1.7°, so one row up the side does.
 BAR_MIN_ANGLE = 1.0
+#: Walls with flat faces only, meshed exactly by their polygons (see "Flat walls" above).
+FLAT_SHAPES = (VFunnel, RectTube, Gate)
+#: The element size a flat wall's cache file is named with: no element size, the polygons'
+#: own edges.
+EXACT = 0.0
 
 
 @dataclass(frozen=True)
@@ -105,12 +118,16 @@ def max_mesh_size(radius: float, tolerance: float = AREA_TOLERANCE) -> float:
 def element_size(shape: Shape, mesh_size: float) -> float:
     """The element size (m) a wall is meshed with, and that names its cache file:
     ``mesh_size``, except that the flat plate is never cut finer than PLATE_DIVISIONS
-    elements a side, and that bars are cut into the arc (m) of one of their
-    :func:`bar_sides`, so every mesh_size that gives the same polygon shares one file."""
+    elements a side, that bars are cut into the arc (m) of one of their
+    :func:`bar_sides`, so every mesh_size that gives the same polygon shares one file, and
+    that flat walls (FLAT_SHAPES) are cut exactly along their edges: EXACT, one file for
+    every mesh_size."""
     if isinstance(shape, Plate):
         return max(mesh_size, shape.size / PLATE_DIVISIONS)
     if isinstance(shape, Bars):
         return 2 * math.pi * shape.radius / bar_sides(shape.radius, mesh_size)
+    if isinstance(shape, FLAT_SHAPES):
+        return EXACT
     return mesh_size
 
 
@@ -277,6 +294,70 @@ def mesh_plate(shape: Plate, size: float) -> tuple[np.ndarray, np.ndarray]:
     return points, _orient(points, triangles, np.array([0.0, 0.0, 1.0]))
 
 
+# --- flat walls (numpy) ---
+
+def _check_flat(shape, sizes: dict[str, float]) -> None:
+    for name, v in sizes.items():
+        if not (math.isfinite(v) and v > 0):
+            raise InputError(f"{shape.kind} {name} = {v!r} is out of range; allowed: > 0 m")
+
+
+def _inward(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Per triangle, a direction from its centroid towards the z axis (where the grains of a
+    funnel or tube are)."""
+    c = points[triangles].mean(axis=1)
+    return np.column_stack([-c[:, 0], -c[:, 1], np.zeros(len(c))])
+
+
+def mesh_vfunnel(shape: VFunnel) -> tuple[np.ndarray, np.ndarray]:
+    """Points (12×3, m) and triangles (16×3) of the funnel's inner faces, conforming: the
+    front and back profiles (a rectangle and a trapezoid, two triangles each), and each
+    outlet and sloped wall a quadrilateral of two triangles between them. Normals inward."""
+    _check_flat(shape, {"top_width": shape.top_width, "taper_height": shape.taper_height,
+                        "outlet_width": shape.outlet_width,
+                        "outlet_height": shape.outlet_height, "depth": shape.depth})
+    if shape.top_width <= shape.outlet_width:
+        raise InputError(f"vfunnel top_width {shape.top_width:g} m must exceed its "
+                         f"outlet_width {shape.outlet_width:g} m")
+    wo, wt, d = shape.outlet_width / 2, shape.top_width / 2, shape.depth / 2
+    zo = shape.z0 + shape.outlet_height
+    # The profile, counter-clockwise from the outlet's mouth: 0..5 at y = -d, 6..11 at +d.
+    profile = [(-wo, shape.z0), (wo, shape.z0), (wo, zo), (wt, shape.z1), (-wt, shape.z1),
+               (-wo, zo)]
+    points = np.array([(x, y, z) for y in (-d, d) for x, z in profile])
+    face = [(0, 1, 2), (0, 2, 5), (5, 2, 3), (5, 3, 4)]
+    triangles = [t for side in (0, 6) for t in [tuple(side + i for i in f) for f in face]]
+    for a, b in ((1, 2), (2, 3), (4, 5), (5, 0)):
+        triangles += [(a, b, b + 6), (a, b + 6, a + 6)]
+    triangles = np.array(triangles)
+    return points, _orient(points, triangles, _inward(points, triangles))
+
+
+def mesh_tube(shape: RectTube) -> tuple[np.ndarray, np.ndarray]:
+    """Points (8×3, m) and triangles (8×3) of the tube's four walls, two triangles each,
+    normals inward."""
+    _check_flat(shape, {"width": shape.width, "depth": shape.depth,
+                        "height": shape.z1 - shape.z0})
+    w, d = shape.width / 2, shape.depth / 2
+    corners = [(-w, -d), (w, -d), (w, d), (-w, d)]
+    points = np.array([(x, y, z) for z in (shape.z0, shape.z1) for x, y in corners])
+    triangles = []
+    for k in range(4):
+        a, b = k, (k + 1) % 4
+        triangles += [(a, b, b + 4), (a, b + 4, a + 4)]
+    triangles = np.array(triangles)
+    return points, _orient(points, triangles, _inward(points, triangles))
+
+
+def mesh_gate(shape: Gate) -> tuple[np.ndarray, np.ndarray]:
+    """Points (4×3, m) and triangles (2×3) of the gate's upper face, normals up."""
+    _check_flat(shape, {"width": shape.width, "depth": shape.depth})
+    w, d = shape.width / 2, shape.depth / 2
+    points = np.array([(-w, -d, shape.z), (w, -d, shape.z), (w, d, shape.z), (-w, d, shape.z)])
+    triangles = np.array([(0, 1, 2), (0, 2, 3)])
+    return points, _orient(points, triangles, np.array([0.0, 0.0, 1.0]))
+
+
 def _orient(points: np.ndarray, triangles: np.ndarray, towards: np.ndarray) -> np.ndarray:
     """Triangles reordered so that each normal points along ``towards`` (one vector or one per
     triangle)."""
@@ -296,7 +377,14 @@ def _generate(shape: Shape, size: float) -> tuple[np.ndarray, np.ndarray]:
         return mesh_frustum(shape, size)
     if isinstance(shape, Bars):
         return mesh_bars(shape, size)
-    raise InputError(f"cannot mesh {shape!r}: not a wall shape (Plate, Frustum or Bars)")
+    if isinstance(shape, VFunnel):
+        return mesh_vfunnel(shape)
+    if isinstance(shape, RectTube):
+        return mesh_tube(shape)
+    if isinstance(shape, Gate):
+        return mesh_gate(shape)
+    raise InputError(f"cannot mesh {shape!r}: not a wall shape (Plate, Frustum, Bars, "
+                     "VFunnel, RectTube or Gate)")
 
 
 def write_stl(points: np.ndarray, triangles: np.ndarray, path: Path) -> Path:

@@ -114,4 +114,184 @@ def ring_of_bars(count: int, circle_diameter: float, bar_diameter: float, z0: fl
     return Bars(centres, bar_diameter / 2, z0, z1)
 
 
-Shape = Plate | Frustum | Bars
+
+@dataclass(frozen=True)
+class Slab:
+    """A convex steel solid that grains stay outside of: the box ``lo``–``hi`` (m) whose
+    extent in x shifts by ``lean`` (m) from its bottom face (z = lo[2]) to its top face, so
+    that its two x faces lean from vertical by atan(lean / height) (0: a rectangular block).
+    Walls that LAMMPS can only build from analytic regions are made of these, each a region
+    of its own: a single convex solid finds the nearest point of its own faces, edges and
+    corners exactly, which a union or intersection of regions does not at convex edges."""
+
+    lo: tuple[float, float, float]
+    hi: tuple[float, float, float]
+    lean: float = 0.0
+
+
+@dataclass(frozen=True)
+class VFunnel:
+    """The inner surface of a V-funnel, open at the top and at the outlet: a vertical funnel of
+    constant ``depth`` along y, symmetric about x = 0, whose outlet ``outlet_width`` wide (x)
+    rises ``outlet_height`` from ``z0`` (the outlet's mouth, where the gate closes it), above
+    which both x walls slope out to ``top_width`` over ``taper_height``. Grains are inside
+    it. ``thickness`` (m) is the steel behind every face: the outlet's mouth and the top have
+    rims that thick. Lengths m."""
+
+    top_width: float
+    taper_height: float
+    outlet_width: float
+    outlet_height: float
+    depth: float
+    z0: float
+    thickness: float
+
+    kind = "vfunnel"
+
+    @property
+    def height(self) -> float:
+        return self.outlet_height + self.taper_height
+
+    @property
+    def z1(self) -> float:
+        """The top of the funnel, m."""
+        return self.z0 + self.height
+
+    @property
+    def slant(self) -> float:
+        """Length (m) of a sloped wall from the outlet's top to the funnel's top."""
+        return math.hypot(self.taper_height, (self.top_width - self.outlet_width) / 2)
+
+    @property
+    def profile_area(self) -> float:
+        """Area (m²) of the funnel's x–z profile (the front face)."""
+        return (self.outlet_width * self.outlet_height
+                + (self.outlet_width + self.top_width) / 2 * self.taper_height)
+
+    @property
+    def area(self) -> float:
+        """The inner faces, m²: two outlet walls, two sloped walls, front and back."""
+        return 2 * self.depth * (self.outlet_height + self.slant) + 2 * self.profile_area
+
+    @property
+    def volume(self) -> float:
+        """Inner volume, m³ (9.58 L for the JSCE funnel, 10.52 L for EN 12350-9)."""
+        return self.profile_area * self.depth
+
+    def width_at(self, z: float) -> float:
+        """Inner width (m, along x) at height ``z`` (m) inside the funnel."""
+        s = min(max(z - self.z0 - self.outlet_height, 0.0), self.taper_height)
+        return self.outlet_width + (self.top_width - self.outlet_width) * s / self.taper_height
+
+    def volume_below(self, z: float) -> float:
+        """Inner volume (m³) from the outlet's mouth up to height ``z`` (m)."""
+        h = min(max(z - self.z0, 0.0), self.height)
+        low = min(h, self.outlet_height)
+        s = h - low
+        return self.depth * (self.outlet_width * low
+                             + (self.outlet_width + self.width_at(self.z0 + h)) / 2 * s)
+
+    @property
+    def bbox(self) -> Box:
+        w, d = self.top_width / 2, self.depth / 2
+        return (-w, -d, self.z0), (w, d, self.z1)
+
+    @property
+    def min_radius(self) -> float:
+        return math.inf
+
+    @property
+    def solids(self) -> tuple[Slab, ...]:
+        """The steel as convex solids: each outlet wall a block below each sloped wall, a
+        leaning slab; the front and back a block across the whole profile. Solids overlap
+        only inside the steel, and every face a grain can reach is a face of one solid, so
+        the only seams between two solids that a grain touches are the concave corners (where
+        two real faces meet), the convex bend from a sloped wall to its outlet wall and,
+        under the mouth, its four corners: there a grain within about √(2Rδ) of the edge
+        touches both solids' edges, a stiffer contact, never a gap."""
+        t, d = self.thickness, self.depth / 2
+        wo, wt = self.outlet_width / 2, self.top_width / 2
+        z0, zo, z1 = self.z0, self.z0 + self.outlet_height, self.z1
+        lean = wt - wo
+        return (Slab((wo, -d - t, z0), (wo + t, d + t, zo)),
+                Slab((-wo - t, -d - t, z0), (-wo, d + t, zo)),
+                Slab((wo, -d - t, zo), (wo + t, d + t, z1), lean),
+                Slab((-wo - t, -d - t, zo), (-wo, d + t, z1), -lean),
+                Slab((-wt - t, d, z0), (wt + t, d + t, z1)),
+                Slab((-wt - t, -d - t, z0), (wt + t, -d, z1)))
+
+
+@dataclass(frozen=True)
+class RectTube:
+    """The four vertical walls of a rectangular tube ``width`` (x) by ``depth`` (y) about the
+    z axis, from ``z0`` to ``z1`` (m), open at both ends; grains inside, ``thickness`` (m)
+    of steel behind each wall."""
+
+    width: float
+    depth: float
+    z0: float
+    z1: float
+    thickness: float
+
+    kind = "tube"
+
+    @property
+    def area(self) -> float:
+        return 2 * (self.width + self.depth) * (self.z1 - self.z0)
+
+    @property
+    def bbox(self) -> Box:
+        w, d = self.width / 2, self.depth / 2
+        return (-w, -d, self.z0), (w, d, self.z1)
+
+    @property
+    def min_radius(self) -> float:
+        return math.inf
+
+    @property
+    def solids(self) -> tuple[Slab, ...]:
+        """The x walls span the full depth plus the y walls' thickness, so the corners are
+        closed concave corners inside."""
+        t, w, d = self.thickness, self.width / 2, self.depth / 2
+        return (Slab((w, -d - t, self.z0), (w + t, d + t, self.z1)),
+                Slab((-w - t, -d - t, self.z0), (-w, d + t, self.z1)),
+                Slab((-w, d, self.z0), (w, d + t, self.z1)),
+                Slab((-w, -d - t, self.z0), (w, -d, self.z1)))
+
+
+@dataclass(frozen=True)
+class Gate:
+    """A horizontal plate, ``width`` (x) by ``depth`` (y) centred on the z axis, whose upper
+    face is at height ``z`` (m); grains stand on it, ``thickness`` (m) of steel below."""
+
+    width: float
+    depth: float
+    z: float
+    thickness: float
+
+    kind = "gate"
+
+    @property
+    def area(self) -> float:
+        return self.width * self.depth
+
+    @property
+    def bbox(self) -> Box:
+        w, d = self.width / 2, self.depth / 2
+        return (-w, -d, self.z), (w, d, self.z)
+
+    @property
+    def z1(self) -> float:
+        return self.z
+
+    @property
+    def min_radius(self) -> float:
+        return math.inf
+
+    @property
+    def solids(self) -> tuple[Slab, ...]:
+        w, d = self.width / 2, self.depth / 2
+        return (Slab((-w, -d, self.z - self.thickness), (w, d, self.z)),)
+
+
+Shape = Plate | Frustum | Bars | VFunnel | RectTube | Gate

@@ -114,7 +114,7 @@ class LammpsTemplate(EngineTemplate):
     engine = "lammps"
     LOG = LOG
     alternative = "liggghts"
-    SHAPES = frozenset({"plate", "frustum", "bars"})
+    SHAPES = frozenset({"plate", "frustum", "bars", "vfunnel", "tube", "gate"})
     # Regions move with `move`; the plate is a wall fix's plane, which stands.
     MOVING_SHAPES = frozenset({"frustum", "bars"})
 

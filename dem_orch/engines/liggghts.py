@@ -196,7 +196,7 @@ class LiggghtsTemplate(EngineTemplate):
     engine = "liggghts"
     LOG = LOG
     alternative = "lammps"
-    SHAPES = frozenset({"plate", "frustum", "bars"})
+    SHAPES = frozenset({"plate", "frustum", "bars", "vfunnel", "tube", "gate"})
     MOVING_SHAPES = SHAPES
 
     def supports(self, plan, profile) -> None:

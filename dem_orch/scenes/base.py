@@ -56,17 +56,24 @@ class Wall:
 @dataclass(frozen=True)
 class End:
     """How a stage ends. ``rule`` "rest": when the rms grain speed is below ``speed`` (m/s),
-    checked after ``min_time`` (s); "drained": when no grain is left (or at rest, whichever
-    comes first); "time": after ``cap``. Every stage ends at its ``cap`` (s) at the latest,
-    and a "rest" or "drained" stage that reaches its cap did not end by its rule.
-    ``cap_key`` names the scene parameter that sets the cap, for the message that says
-    what to raise."""
+    checked after ``min_time`` (s); "drained": when no grain is left above the height
+    ``sink`` (m), or at rest as for "rest", whichever comes first; "time": after ``cap``.
+    Every stage ends at its ``cap`` (s) at the latest, and a "rest" or "drained" stage that
+    reaches its cap did not end by its rule. ``cap_key`` names the scene parameter that sets
+    the cap, for the message that says what to raise.
+
+    Below ``sink`` grains have left the apparatus: a "drained" stage deletes them at each of
+    its checks, after the check, so the frame the stage ends on still holds the grains that
+    crossed ``sink`` since the check before (the scene keeps room for their fall below it
+    within the box). The rest part ends a stage whose flow stopped with grains left (a
+    blockage)."""
 
     rule: str
     cap: float
     min_time: float = 0.0
     speed: float = 0.0
     cap_key: str = ""
+    sink: float | None = None
 
     RULES: ClassVar[tuple[str, ...]] = ("rest", "drained", "time")
 
@@ -76,6 +83,11 @@ class End:
                              f"{', '.join(self.RULES)}")
         if not (math.isfinite(self.cap) and self.cap > 0):
             raise InputError(f"stage cap {self.cap!r} s is out of range; allowed: > 0 s")
+        if (self.rule == "drained") != (self.sink is not None):
+            raise InputError(f"stage end rule {self.rule!r} with sink = {self.sink!r}: a "
+                             "drained stage needs the sink height (m), no other rule takes one")
+        if self.sink is not None and not math.isfinite(self.sink):
+            raise InputError(f"sink height {self.sink!r} m is out of range; allowed: finite")
 
 
 @dataclass(frozen=True)

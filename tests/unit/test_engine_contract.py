@@ -36,7 +36,6 @@ ENGINES = ("lammps", "liggghts")
 SCENES = tuple(available())
 OTHER = {"lammps": "liggghts", "liggghts": "lammps"}
 DAMPING = {"pp": 0.1, "pw": 0.2}
-FIDELITY = load_preset("default")
 
 
 def profile(engine):
@@ -50,9 +49,16 @@ def profile(engine):
                          cap)
 
 
+def admitted(scene):
+    """The default preset as it applies to the scene: the V-funnel's outlet refuses the
+    general ×2 grains (they would arch over it) and has presets of its own."""
+    return load_preset("default", scene.name)
+
+
 def case(engine, scene):
     m = load_materials()
-    return Case(mix=load_mix("B1"), scene=load_scene(scene), fidelity=FIDELITY,
+    s = load_scene(scene)
+    return Case(mix=load_mix("B1"), scene=s, fidelity=admitted(s),
                 profile=profile(engine), glass=m["glass"], steel=m["steel"], psd=load_psd())
 
 

@@ -239,7 +239,7 @@ def test_an_unknown_key_is_refused_by_name(work, kind, data, key, value):
     where = data.draw(st.sampled_from(sorted(sections)), label="section")
     # "preset" at the top level of fidelity.toml is the one key that may be a table there.
     assume(key not in sections[where] and key not in sections and key != "preset")
-    assume(not (kind == "fidelity" and where.startswith("preset.") and key == "note"))
+    assume(not (kind == "fidelity" and where.startswith(("preset.", "scene.")) and key == "note"))
     sections[where][_toml_string(key)] = _toml_value(value)
     message = _refused(LOADERS[kind], _write(work, f"extra-{kind}.toml", _render(sections)))
     assert "unknown" in message
