@@ -160,7 +160,7 @@ def _fake_profile(engine="lammps", executable="/usr/bin/lmp"):
     (["--set", "scene.gate_width=0.6"], ["is wider than the funnel"]),
     (["--set", "scene.fill_level=0.7"], ["cannot hold a fill"]),
     (["--set", "scene.outlet_width=0.008"], ["smaller than the largest grain"]),
-    (["--fidelity", "default"], ["size_scale 2", "use size_scale <= 1.3"]),
+    (["--fidelity", "default", "--size-scale", "2"], ["size_scale 2", "use size_scale <= 1.3"]),
 ])
 def test_bad_input_never_reaches_an_engine(args, words, tmp_path, capsys, monkeypatch):
     from dem_orch import engines, run
