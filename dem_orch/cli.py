@@ -101,8 +101,8 @@ def _mix(mix: str, mix_file, overrides: dict):
 
 def _case(mix: str, scene: str, preset: str, engine: str, engine_path, seed: int, overrides,
           mix_file=None, settings=()):
-    from .engines import detect
     from .case import Case
+    from .engines import detect
     from .mixes import load_materials, load_psd
     if seed < 0:
         raise click.BadParameter("must be >= 0", param_hint="--seed")

@@ -56,8 +56,9 @@ from .paths import MESHES
 from .shapes import Bars, Frustum, Gate, Plate, RectTube, Shape, VFunnel, frustum_lateral_area
 
 __all__ = ["AREA_TOLERANCE", "BAR_AREA_SHARE", "BAR_MIN_ANGLE", "BBOX_TOLERANCE", "Bars",
-           "DEGENERATE_TOLERANCE", "EXACT", "FLAT_SHAPES", "Frustum", "Gate", "MAX_EXTENT", "MESHER_VERSION", "MeshReport",
-           "PLATE_DIVISIONS", "Plate", "RectTube", "Shape", "VFunnel", "bar_apothem", "bar_rows", "bar_sides",
+           "DEGENERATE_TOLERANCE", "EXACT", "FLAT_SHAPES", "Frustum", "Gate", "MAX_EXTENT",
+           "MESHER_VERSION", "MeshReport", "PLATE_DIVISIONS", "Plate", "RectTube", "Shape",
+           "VFunnel", "bar_apothem", "bar_rows", "bar_sides",
            "bar_triangles", "check_stl", "default_cache", "element_size",
            "frustum_lateral_area", "max_mesh_size", "mesh_bars", "mesh_frustum", "mesh_gate",
            "mesh_plate", "mesh_shape", "mesh_tube", "mesh_vfunnel", "polygon_sides",

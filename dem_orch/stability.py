@@ -86,13 +86,17 @@ class EnergyWatch:
         self.bound = ENERGY_MARGIN * bound
         self.dt_fraction = dt_fraction
 
+    @property
+    def safer_dt_fraction(self) -> float:
+        """The fraction a refusal suggests: half this one, at most the safe one."""
+        return min(SAFE_DT_FRACTION, round(self.dt_fraction / 2, 2))
+
     def __call__(self, t: float, ke: float) -> None:
         if not math.isfinite(ke) or ke > self.bound:
             raise RunUnstable(f"kinetic energy {ke:.3g} J at t = {t:.3f} s exceeds all the "
                               f"potential energy the grains hold ({self.bound:.3g} J): the "
                               f"integration is unstable at dt {self.dt_fraction:g} T_R; use "
-                              f"--dt-fraction {min(SAFE_DT_FRACTION, round(self.dt_fraction / 2, 2)):g}"
-                              " or less")
+                              f"--dt-fraction {self.safer_dt_fraction:g} or less")
 
 
 def max_overlap_fraction(frame: Frame) -> float:

@@ -4,7 +4,6 @@ them and how its output reads. Which binary and version is the profile's
 
 from __future__ import annotations
 
-import math
 import re
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field

@@ -313,3 +313,9 @@ def register(cls):
 
 __all__ = ["Action", "CurveSpec", "End", "FrameAnalysis", "KINDS", "MetricSpec", "Motion",
            "Plan", "Scene", "Stage", "StrikeOff", "Wall", "register"]
+
+
+def out_of_range(scene, field_: str, allowed: str) -> InputError:
+    """The one-line refusal of a scene parameter: its name, value and what is allowed."""
+    return InputError(f"scene {scene.name}: {field_} = {getattr(scene, field_)!r} is out of "
+                      f"range; allowed: {allowed}")

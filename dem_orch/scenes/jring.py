@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, replace
+from functools import partial
 from typing import ClassVar
 
 import numpy as np
@@ -16,7 +17,7 @@ import pandas as pd
 from ..errors import InputError
 from ..metrics import heights_at
 from ..shapes import Bars, ring_of_bars
-from .base import CurveSpec, MetricSpec, Plan, Scene, Wall, register
+from .base import CurveSpec, MetricSpec, Plan, Scene, Wall, out_of_range, register
 from .slump import SECTIONS as SLUMP_SECTIONS
 from .slump import SlumpAnalysis, SlumpScene, read_sections
 
@@ -66,9 +67,7 @@ class JRingScene(Scene):
                                          experiment="jring_slump_flow")
 
     def __post_init__(self) -> None:
-        def bad(field_: str, allowed: str) -> InputError:
-            return InputError(f"scene {self.name}: {field_} = {getattr(self, field_)!r} is "
-                              f"out of range; allowed: {allowed}")
+        bad = partial(out_of_range, self)
         if not (isinstance(self.bars, int) and self.bars >= 3):
             raise bad("bars", "an integer >= 3")
         for f in ("bar_diameter", "circle_diameter", "bar_height", "min_gap_ratio",

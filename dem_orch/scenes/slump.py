@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields
+from functools import partial
 from typing import ClassVar
 
 import numpy as np
@@ -16,8 +17,8 @@ from ..metrics import first_crossing, main_body, slump_flow
 from ..mixes import SizeDistribution
 from ..packing import Column, place
 from ..shapes import Frustum, Plate
-from .base import (CurveSpec, End, FrameAnalysis, MetricSpec, Motion, Plan, Scene, Stage,
-                   StrikeOff, Wall, register)
+from .base import (CurveSpec, End, FrameAnalysis, MetricSpec, Motion, Plan, Scene, Stage, StrikeOff,
+                   Wall, out_of_range, register)
 
 #: per-atom columns the slump metrics read; nothing else is dumped.
 DUMP_COLUMNS = ("x", "y", "z", "radius", "vz")
@@ -75,9 +76,7 @@ class SlumpScene(Scene):
                                            experiment="slump_flow", key="flow")
 
     def __post_init__(self) -> None:
-        def bad(field_: str, allowed: str) -> InputError:
-            return InputError(f"scene {self.name}: {field_} = {getattr(self, field_)!r} is out "
-                              f"of range; allowed: {allowed}")
+        bad = partial(out_of_range, self)
         for f in fields(self):
             v = getattr(self, f.name)
             if f.name != "name" and not (isinstance(v, (int, float)) and math.isfinite(v)

@@ -75,6 +75,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields, replace
+from functools import partial
 from typing import ClassVar
 
 import numpy as np
@@ -86,8 +87,8 @@ from ..metrics import first_crossing
 from ..mixes import SizeDistribution
 from ..packing import SlotColumn, place
 from ..shapes import Gate, RectTube, VFunnel
-from .base import (CurveSpec, End, FrameAnalysis, MetricSpec, Plan, Scene, Stage, StrikeOff,
-                   Wall, register)
+from .base import (CurveSpec, End, FrameAnalysis, MetricSpec, Plan, Scene, Stage, StrikeOff, Wall,
+                   out_of_range, register)
 from .slump import read_sections
 
 #: per-atom columns the V-funnel metrics read (and the VTK series needs); nothing else
@@ -173,9 +174,7 @@ class VFunnelScene(Scene):
                                            times=(1.0, 2.0, 4.0))
 
     def __post_init__(self) -> None:
-        def bad(field_: str, allowed: str) -> InputError:
-            return InputError(f"scene {self.name}: {field_} = {getattr(self, field_)!r} is "
-                              f"out of range; allowed: {allowed}")
+        bad = partial(out_of_range, self)
         if self.standard not in STANDARDS:
             raise bad("standard", " or ".join(f'"{k}"' for k in STANDARDS))
         for f in fields(self):

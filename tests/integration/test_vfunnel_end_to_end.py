@@ -117,7 +117,8 @@ def test_deck_builds_the_funnel_the_engine_way(vfunnel_run):
     deck = (run / "vfunnel.in").read_text()
     if engine == "lammps":
         assert "union" not in deck and "intersect" not in deck
-        assert len([ln for ln in deck.splitlines() if ln.startswith("region          r_funnel_")]) == 6
+        regions = [ln for ln in deck.splitlines() if ln.startswith("region          r_funnel_")]
+        assert len(regions) == 6
         assert deck.count(" prism ") == 2
     else:
         for name in ("funnel", "gate", "collar"):

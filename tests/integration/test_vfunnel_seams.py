@@ -20,7 +20,6 @@ seam of the funnel's mesh; LAMMPS (DMT walls, sds rolling) lets it slide. Such a
 be at rest touching two walls, never held at a convex bend or on a single face."""
 
 import math
-import re
 
 import numpy as np
 import pytest

@@ -23,11 +23,11 @@ from dem_orch.engines.profiles import CAPABILITIES, EngineProfile
 from dem_orch.errors import InputError
 from dem_orch.fidelity import load_preset
 from dem_orch.mixes import load_materials, load_mix, load_psd
-from dem_orch.packing import SlotColumn, class_volume_fractions
+from dem_orch.packing import SlotColumn
 from dem_orch.paths import CASES, MESHES
 from dem_orch.scenes import load_scene
 from dem_orch.scenes.base import End
-from dem_orch.scenes.vfunnel import STANDARDS, VFunnelAnalysis, VFunnelScene, blockage
+from dem_orch.scenes.vfunnel import STANDARDS, VFunnelAnalysis, blockage
 from dem_orch.shapes import Gate, RectTube, VFunnel
 
 pytestmark = pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")

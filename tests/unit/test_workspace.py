@@ -10,7 +10,6 @@ import io
 import json
 import os
 import pathlib
-import signal
 import stat
 import sys
 import threading
