@@ -40,13 +40,6 @@ MATRIX = [
 ]
 
 
-#: The test scene's cone is lifted five times faster than the study's 0.06 m/s: the lift takes
-#: 0.5 s instead of 2.5 s of the 3 s a run may last, and a faster lift loads the grains no
-#: less. The numerics a setting stresses (timestep against contact time, stiffness, damping,
-#: cohesion, friction) are those of every stage, the fill's impacts first.
-LIFT_SPEED = 0.3
-
-
 #: The costliest rows (6× and 10× the steps of the test preset): stable on both builds when
 #: measured (docs/stability.md), with the same integrator and Hertz contact on both, so run
 #: here on the first build found (Debian's), the one the regression's goldens belong to.
@@ -67,7 +60,6 @@ def test_extreme_setting_is_stable_or_refused(name, fid, mix, expected, make_cas
     if name in ONE_BUILD and lammps_profile.executable != find_engines("lammps")[0]:
         pytest.skip(f"{name}: run on the first LAMMPS build only (ONE_BUILD)")
     case = make_case(lammps_profile, **fid)
-    case = replace(case, scene=case.scene.replace(lift_speed=LIFT_SPEED))
     if mix:
         case = replace(case, mix=case.mix.replace(**mix))
     try:
