@@ -1,6 +1,9 @@
+import shutil
+
 import pytest
 
 from dem_orch.engines.profiles import INSTALL_HINT, find_engines
+from dem_orch.paths import MESHES
 
 
 def pytest_collection_modifyitems(config, items):
@@ -17,3 +20,15 @@ def pytest_collection_modifyitems(config, items):
         if not present[engine]:
             item.add_marker(pytest.mark.skip(
                 reason=f"no {engine} executable found: {INSTALL_HINT[engine]}"))
+
+
+@pytest.fixture(scope="module")
+def mesh_cache(tmp_path_factory):
+    """The wall meshes come from a copy of the project's cache, for the module's tests: meshes
+    it lacks are made there, never in the project tree."""
+    directory = tmp_path_factory.mktemp("meshes")
+    for path in MESHES.glob("*.stl"):
+        shutil.copy(path, directory)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("DEM_ORCH_MESHES", str(directory))
+        yield directory

@@ -8,7 +8,6 @@ script calls. No engine runs here."""
 
 import math
 import re
-import shutil
 from dataclasses import dataclass, replace
 from datetime import date
 from functools import lru_cache
@@ -25,7 +24,7 @@ from dem_orch.engines.profiles import CAPABILITIES, EngineProfile
 from dem_orch.errors import EngineNotFound
 from dem_orch.fidelity import load_preset
 from dem_orch.mixes import load_materials, load_mix, load_psd
-from dem_orch.paths import MESHES, TEMPLATES
+from dem_orch.paths import TEMPLATES
 from dem_orch.scenes import available, load_scene
 from dem_orch.scenes.base import Wall
 
@@ -71,15 +70,9 @@ def _plan(scene):
 
 
 @pytest.fixture(scope="module", autouse=True)
-def mesh_cache(tmp_path_factory):
-    """The wall meshes come from a copy of the project's cache: meshes it lacks are made
-    there, never in the project tree."""
-    directory = tmp_path_factory.mktemp("meshes")
-    for path in MESHES.glob("*.stl"):
-        shutil.copy(path, directory)
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("DEM_ORCH_MESHES", str(directory))
-        yield directory
+def _meshes_copied(mesh_cache):
+    """Every test here renders decks with meshes: the copy of tests/conftest.py for all."""
+    return mesh_cache
 
 
 @dataclass

@@ -24,7 +24,7 @@ from dem_orch.errors import InputError
 from dem_orch.fidelity import load_preset
 from dem_orch.mixes import load_materials, load_mix, load_psd
 from dem_orch.packing import SlotColumn
-from dem_orch.paths import CASES, MESHES
+from dem_orch.paths import CASES
 from dem_orch.scenes import load_scene
 from dem_orch.scenes.base import End
 from dem_orch.scenes.vfunnel import STANDARDS, VFunnelAnalysis, blockage
@@ -380,16 +380,6 @@ def test_an_edited_funnel_mesh_in_the_cache_is_refused(tmp_path):
 
 
 # --- decks -------------------------------------------------------------------------------
-
-@pytest.fixture(scope="module")
-def mesh_cache(tmp_path_factory):
-    directory = tmp_path_factory.mktemp("meshes")
-    for path in MESHES.glob("*.stl"):
-        shutil.copy(path, directory)
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("DEM_ORCH_MESHES", str(directory))
-        yield directory
-
 
 def _deck(engine, resume=None):
     c = case(engine=engine)
