@@ -13,6 +13,11 @@ from dataclasses import dataclass
 Box = tuple[tuple[float, float, float], tuple[float, float, float]]
 
 
+def centred_box(width: float, depth: float, z0: float, z1: float) -> Box:
+    """The box ``width`` (x) by ``depth`` (y) centred on the z axis, from ``z0`` to ``z1`` (m)."""
+    return (-width / 2, -depth / 2, z0), (width / 2, depth / 2, z1)
+
+
 def frustum_lateral_area(r1: float, r2: float, h: float) -> float:
     """Lateral area (m²) of a conical frustum with end radii r1, r2 (m) and height h (m):
     π(r1 + r2)·√(h² + (r1 − r2)²)."""
@@ -34,8 +39,7 @@ class Plate:
 
     @property
     def bbox(self) -> Box:
-        h = self.size / 2
-        return (-h, -h, 0.0), (h, h, 0.0)
+        return centred_box(self.size, self.size, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -193,8 +197,7 @@ class VFunnel:
 
     @property
     def bbox(self) -> Box:
-        w, d = self.top_width / 2, self.depth / 2
-        return (-w, -d, self.z0), (w, d, self.z1)
+        return centred_box(self.top_width, self.depth, self.z0, self.z1)
 
     @property
     def min_radius(self) -> float:
@@ -241,8 +244,7 @@ class RectTube:
 
     @property
     def bbox(self) -> Box:
-        w, d = self.width / 2, self.depth / 2
-        return (-w, -d, self.z0), (w, d, self.z1)
+        return centred_box(self.width, self.depth, self.z0, self.z1)
 
     @property
     def min_radius(self) -> float:
@@ -277,8 +279,7 @@ class Gate:
 
     @property
     def bbox(self) -> Box:
-        w, d = self.width / 2, self.depth / 2
-        return (-w, -d, self.z), (w, d, self.z)
+        return centred_box(self.width, self.depth, self.z, self.z)
 
     @property
     def z1(self) -> float:
@@ -290,8 +291,7 @@ class Gate:
 
     @property
     def solids(self) -> tuple[Slab, ...]:
-        w, d = self.width / 2, self.depth / 2
-        return (Slab((-w, -d, self.z - self.thickness), (w, d, self.z)),)
+        return (Slab(*centred_box(self.width, self.depth, self.z - self.thickness, self.z)),)
 
 
 Shape = Plate | Frustum | Bars | VFunnel | RectTube | Gate
