@@ -319,3 +319,13 @@ def out_of_range(scene, field_: str, allowed: str) -> InputError:
     """The one-line refusal of a scene parameter: its name, value and what is allowed."""
     return InputError(f"scene {scene.name}: {field_} = {getattr(scene, field_)!r} is out of "
                       f"range; allowed: {allowed}")
+
+
+def require_positive(scene, names) -> None:
+    """Refuse (``out_of_range``) the first of the parameters ``names`` that is not a finite
+    number > 0 (a bool is not a number here)."""
+    for name in names:
+        v = getattr(scene, name)
+        if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                and v > 0):
+            raise out_of_range(scene, name, "a positive number")

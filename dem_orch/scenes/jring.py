@@ -17,7 +17,8 @@ import pandas as pd
 from ..errors import InputError
 from ..metrics import heights_at
 from ..shapes import Bars, ring_of_bars
-from .base import CurveSpec, MetricSpec, Plan, Scene, Wall, out_of_range, register
+from .base import (CurveSpec, MetricSpec, Plan, Scene, Wall, out_of_range, register,
+                   require_positive)
 from .slump import SECTIONS as SLUMP_SECTIONS
 from .slump import SlumpAnalysis, SlumpScene, read_sections
 
@@ -70,11 +71,8 @@ class JRingScene(Scene):
         bad = partial(out_of_range, self)
         if not (isinstance(self.bars, int) and self.bars >= 3):
             raise bad("bars", "an integer >= 3")
-        for f in ("bar_diameter", "circle_diameter", "bar_height", "min_gap_ratio",
-                  "blocking_window", "outside_offset"):
-            v = getattr(self, f)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise bad(f, "a positive number")
+        require_positive(self, ("bar_diameter", "circle_diameter", "bar_height",
+                                "min_gap_ratio", "blocking_window", "outside_offset"))
         s = self.slump
         if self.circle_diameter / 2 - self.bar_diameter / 2 <= s.r_bottom:
             raise bad("circle_diameter", f"> cone_bottom_diameter + bar_diameter "

@@ -18,7 +18,7 @@ from ..mixes import SizeDistribution
 from ..packing import Column, place
 from ..shapes import Frustum, Plate
 from .base import (CurveSpec, End, FrameAnalysis, MetricSpec, Motion, Plan, Scene, Stage, StrikeOff,
-                   Wall, out_of_range, register)
+                   Wall, out_of_range, register, require_positive)
 
 #: per-atom columns the slump metrics read; nothing else is dumped.
 DUMP_COLUMNS = ("x", "y", "z", "radius", "vz")
@@ -77,11 +77,7 @@ class SlumpScene(Scene):
 
     def __post_init__(self) -> None:
         bad = partial(out_of_range, self)
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if f.name != "name" and not (isinstance(v, (int, float)) and math.isfinite(v)
-                                         and v > 0):
-                raise bad(f.name, "a positive number")
+        require_positive(self, [f.name for f in fields(self) if f.name != "name"])
         if self.cone_top_diameter >= self.cone_bottom_diameter:
             raise bad("cone_top_diameter", f"< cone_bottom_diameter ({self.cone_bottom_diameter})")
         if self.plate_size <= self.cone_bottom_diameter:

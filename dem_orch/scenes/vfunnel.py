@@ -88,7 +88,7 @@ from ..mixes import SizeDistribution
 from ..packing import SlotColumn, place
 from ..shapes import Gate, RectTube, VFunnel
 from .base import (CurveSpec, End, FrameAnalysis, MetricSpec, Plan, Scene, Stage, StrikeOff, Wall,
-                   out_of_range, register)
+                   out_of_range, register, require_positive)
 from .slump import read_sections
 
 #: per-atom columns the V-funnel metrics read (and the VTK series needs); nothing else
@@ -177,13 +177,8 @@ class VFunnelScene(Scene):
         bad = partial(out_of_range, self)
         if self.standard not in STANDARDS:
             raise bad("standard", " or ".join(f'"{k}"' for k in STANDARDS))
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if f.name in ("name", "standard"):
-                continue
-            if not (isinstance(v, (int, float)) and not isinstance(v, bool)
-                    and math.isfinite(v) and v > 0):
-                raise bad(f.name, "a positive number")
+        require_positive(self, [f.name for f in fields(self)
+                                if f.name not in ("name", "standard")])
         if self.top_width <= self.outlet_width:
             raise bad("top_width", f"> outlet_width ({self.outlet_width:g} m): the walls "
                       "must slope out from the outlet")
