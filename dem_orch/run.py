@@ -20,6 +20,7 @@ import os
 import shutil
 import time
 from dataclasses import replace
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -101,11 +102,12 @@ def run_case(case: Case, root: Path, force: bool = False, progress: bool = True,
         directory = ws.begin(case, fresh=force)
         t_start = time.perf_counter()
         try:
+            planned = Planned(case)
             metrics = _execute(case, directory, resume=not force, progress=progress,
-                               run_dir=ws.final)
+                               run_dir=ws.final, planned=planned)
             if paired is not None:
                 metrics = case.scene.combine(metrics, paired)
-            write_pictures(case, directory, vtk=vtk)
+            write_pictures(case, directory, vtk=vtk, planned=planned)
             metrics["wall_time"] = time.perf_counter() - t_start
             metrics = finite(metrics)
             write_atomic(directory / "metrics.json",
@@ -264,13 +266,29 @@ def _prepare(case: Case, plan: Plan, directory: Path, point: Resume | None,
     return known
 
 
+class Planned:
+    """A case's model and plan, made on first use and then kept: a plan places every grain,
+    so a run and the pictures drawn after it share one."""
+
+    def __init__(self, case: Case) -> None:
+        self.case = case
+
+    @cached_property
+    def model(self) -> Model:
+        return self.case.resolve()
+
+    @cached_property
+    def plan(self) -> Plan:
+        return self.case.scene.plan(self.model)
+
+
 def _execute(case: Case, directory: Path, resume: bool = True, progress: bool = True,
-             run_dir: Path | None = None) -> dict:
+             run_dir: Path | None = None, planned: Planned | None = None) -> dict:
     """Run the case's engine in ``directory`` (resuming from its restart files when
     ``resume``) and analyse the frames; ``run_dir`` is where the result will live."""
     tpl = case.template
-    model = case.resolve()
-    plan = case.scene.plan(model)
+    planned = planned or Planned(case)
+    model, plan = planned.model, planned.plan
     # Everything that can be refused without an engine is, before any engine process
     # (calibration's included) starts: the fidelity for this scene, the build's vocabulary,
     # the wall meshes, the stability bounds.
@@ -370,14 +388,14 @@ def load_frames(case: Case, directory: Path, log: str | None = None) -> list[Fra
 
 
 def write_pictures(case: Case, directory: Path, vtk: bool = False,
-                   only_missing: bool = False) -> None:
+                   only_missing: bool = False, planned: Planned | None = None) -> None:
     """``snapshot.png`` of the final state and, with ``vtk``, the VTK series in ``vtk/``.
 
     Times in the series are seconds from t = 0, as in curve.csv; every wall standing from
     t = 0 on is shown, moved by its motion. The wall files are the engine-independent gmsh
     meshes of ``meshes.wall_meshes``: LIGGGHTS ran with these very files, LAMMPS with
     analytic regions of the same geometry. ``only_missing`` leaves pictures that exist
-    alone (a finished run asked again).
+    alone (a finished run asked again). ``planned``: the run's, when it was just run.
     """
     snapshot = directory / "snapshot.png"
     pvd = directory / "vtk" / "series.pvd"
@@ -385,8 +403,8 @@ def write_pictures(case: Case, directory: Path, vtk: bool = False,
     want_vtk = vtk and not (only_missing and pvd.exists())
     if not (want_snapshot or want_vtk):
         return
-    model = case.resolve()
-    plan = case.scene.plan(model)
+    planned = planned or Planned(case)
+    model, plan = planned.model, planned.plan
     stages = read_stages(directory)
     step0 = stages[plan.t0_stage]["start"]
     frames = load_frames(case, directory)

@@ -710,7 +710,8 @@ class Stub:
             return []
         return [json.loads(line) for line in self.path.read_text().splitlines()]
 
-    def execute(self, case, directory, resume=True, progress=True, run_dir=None):
+    def execute(self, case, directory, resume=True, progress=True, run_dir=None,
+                planned=None):
         restarts = sorted(directory.glob("restart-lift.*.restart"),
                           key=lambda p: int(p.name.split(".")[1]))
         whole = [p for p in restarts if p.read_text() == "whole"]
@@ -746,7 +747,7 @@ class Stub:
             "run_dir": str(run_dir or directory)}
 
     @staticmethod
-    def pictures(case, directory, vtk=False, only_missing=False):
+    def pictures(case, directory, vtk=False, only_missing=False, planned=None):
         if not (only_missing and (directory / "snapshot.png").exists()):
             (directory / "snapshot.png").write_text((directory / "final.dump").read_text())
 
