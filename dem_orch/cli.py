@@ -94,7 +94,7 @@ def _mix(mix: str, mix_file, overrides: dict):
     unknown = set(overrides) - set(chosen.as_dict()) | ({"name"} & set(overrides))
     if unknown:
         known = [k for k in chosen.as_dict() if k != "name"]
-        raise InputError(f"--set mix.{sorted(unknown)[0]}: unknown mix parameter; "
+        raise InputError(f"--set mix.{min(unknown)}: unknown mix parameter; "
                          f"parameters: {', '.join(known)}")
     return chosen.replace(**overrides) if overrides else chosen
 
@@ -252,6 +252,26 @@ def _mix_names(spec: str, mix_file) -> list[str]:
         raise InputError(f"--mixes: unknown mix {unknown[0] if unknown else spec!r}; known "
                          f"mixes: {', '.join(known)} (or all)")
     return names
+
+
+def _floats(ctx, param, value):
+    """A comma-separated list of positive numbers (empty: none) for a ladder option."""
+    import math
+
+    from .errors import InputError
+    if value is None:
+        return None
+    try:
+        values = tuple(float(v) for v in value.split(",") if v.strip())
+    except ValueError:
+        values = ()
+        ok = False
+    else:
+        ok = all(0 < v < math.inf for v in values)
+    if not ok:
+        raise InputError(f"--{param.name.replace('_', '-')} {value!r}: expected "
+                         "comma-separated positive numbers, e.g. 1.3,1.15 (or '' for none)")
+    return values
 
 
 def _keep(ctx, param, value):
@@ -472,6 +492,12 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, jobs, out):
 @click.option("--scene", default="slump", show_default=True, help="scene name or .toml")
 @click.option("--engine", default="lammps", show_default=True, help="engine name")
 @click.option("--engine-path", default=None, help="engine executable")
+@click.option("--sizes", callback=_floats, default=None,
+              help="size scales the ladder tries [default: 2.5,2.0,1.5]")
+@click.option("--moduli", callback=_floats, default=None,
+              help="shear moduli (Pa) the ladder tries [default: 1e8]")
+@click.option("--dt-fractions", callback=_floats, default=None,
+              help="timestep fractions of T_R the ladder tries [default: 0.15,0.05]")
 @click.option("--jobs", type=click.IntRange(min=1), default=None,
               help="cases run at once (default: the number of cores; with --scheduler the "
                    "cluster's workers decide)")
@@ -479,7 +505,8 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, jobs, out):
               default=Path("runs"), show_default=True, help="root of the run directories")
 @_executor_options[0]
 @_executor_options[1]
-def tradeoff(mix, base, reference, scene, engine, engine_path, jobs, out):
+def tradeoff(mix, base, reference, scene, engine, engine_path, sizes, moduli, dt_fractions,
+             jobs, out):
     """CPU time against deviation from the reference, for a ladder of fidelities; rungs the
     scene refuses (e.g. grains too coarse for its gaps) are listed and left out."""
     from dataclasses import replace
@@ -492,8 +519,10 @@ def tradeoff(mix, base, reference, scene, engine, engine_path, jobs, out):
     mesh = MESH_LADDER if getattr(case.profile.capabilities, "mesh_walls", False) else ()
     rungs = []
     name = _scene_name(scene)
+    knobs = {k: v for k, v in (("sizes", sizes), ("moduli", moduli),
+                                ("dt_fractions", dt_fractions)) if v is not None}
     for r in tr.ladder(load_preset(base, name), load_preset(reference, name),
-                       mesh_sizes=mesh):
+                       mesh_sizes=mesh, **knobs):
         try:
             case.scene.check(replace(case, fidelity=r.fidelity).resolve())
             rungs.append(r)
