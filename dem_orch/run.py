@@ -24,6 +24,7 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 from tqdm import tqdm
 
 from . import __version__, meshes, stability
@@ -409,23 +410,28 @@ def write_pictures(case: Case, directory: Path, vtk: bool = False,
     step0 = stages[plan.t0_stage]["start"]
     frames = load_frames(case, directory)
     walls = plan.walls_at(plan.t0_stage)
+    # Removed as t = 0 begins (a gate): drawn where they stood, shown in the first frame.
+    gone = plan.removed_at_start(plan.t0_stage)
     # Drawn under a temporary name and renamed: a picture cut off by a full disk or a kill
     # would otherwise count as present.
     if want_snapshot:
-        last = frames[-1]
+        when = case.scene.snapshot_time(pd.read_csv(directory / "curve.csv"))
+        shown = frames[-1] if when is None else min(
+            frames, key=lambda f: abs((f.step - step0) * model.dt - when))
         tmp = directory / f".snapshot.{os.getpid()}.png"
         try:
-            snapshot_png(last, tmp, walls=[w.shape for w in walls],
+            snapshot_png(shown, tmp, walls=[w.shape for w in walls],
+                         removed=[w.shape for w in gone],
                          title=f"{case.mix.name}, {case.scene.name}, {case.fidelity.name}: "
                          f"{case.profile.engine} {case.profile.version}, "
-                         f"{(last.step - step0) * model.dt:.2f} s after the "
+                         f"{(shown.step - step0) * model.dt:.2f} s after the "
                          f"{plan.t0_stage} started")
             tmp.replace(snapshot)
         finally:
             tmp.unlink(missing_ok=True)
     if want_vtk:
-        files = meshes.wall_meshes({w.name: w.shape for w in walls}, case.fidelity.mesh_size,
-                                   meshes.default_cache())
+        files = meshes.wall_meshes({w.name: w.shape for w in walls + gone},
+                                   case.fidelity.mesh_size, meshes.default_cache())
         offsets = {w.name: motion_offset(w.motion, (stages[w.motion.stage]["start"] - step0)
                                          * model.dt)
                    for w in walls if w.motion and w.motion.stage in stages}
@@ -433,7 +439,7 @@ def write_pictures(case: Case, directory: Path, vtk: bool = False,
         shutil.rmtree(tmp, ignore_errors=True)
         try:
             write_series([((f.step - step0) * model.dt, f) for f in frames], files, tmp,
-                         wall_offsets=offsets)
+                         wall_offsets=offsets, until={w.name: 0.0 for w in gone})
             shutil.rmtree(pvd.parent, ignore_errors=True)
             tmp.rename(pvd.parent)
         finally:

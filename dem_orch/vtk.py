@@ -105,8 +105,27 @@ def write_pvd(entries: list[tuple[float, int, str, str]], path: Path) -> Path:
     return path
 
 
+def write_empty_vtu(path: Path) -> Path:
+    """An unstructured grid of no points and no cells: a part with nothing to show at this
+    time (meshio writes no readable empty piece)."""
+    root = ET.Element("VTKFile", type="UnstructuredGrid", version="0.1",
+                      byte_order="LittleEndian")
+    piece = ET.SubElement(ET.SubElement(root, "UnstructuredGrid"), "Piece",
+                          NumberOfPoints="0", NumberOfCells="0")
+    ET.SubElement(ET.SubElement(piece, "Points"), "DataArray", type="Float64",
+                  NumberOfComponents="3", format="ascii")
+    cells = ET.SubElement(piece, "Cells")
+    for name in ("connectivity", "offsets"):
+        ET.SubElement(cells, "DataArray", type="Int64", Name=name, format="ascii")
+    ET.SubElement(cells, "DataArray", type="UInt8", Name="types", format="ascii")
+    ET.indent(root)
+    ET.ElementTree(root).write(path, encoding="utf-8", xml_declaration=True)
+    return path
+
+
 def write_series(frames: list[tuple[float, Frame]], meshes: dict[str, Path] | None,
-                 directory: Path, wall_offsets: WallOffsets | None = None) -> Path:
+                 directory: Path, wall_offsets: WallOffsets | None = None,
+                 until: Mapping[str, float] | None = None) -> Path:
     """Write a VTK time series and return its ``series.pvd`` index.
 
     ``frames`` are (time s, frame) pairs in time order; each frame becomes
@@ -114,7 +133,9 @@ def write_series(frames: list[tuple[float, Frame]], meshes: dict[str, Path] | No
     other dump column). Each wall of ``meshes`` (name → STL, m) becomes ``<name>_NNNNN.vtu``
     per frame, moved up by its z offset at that time (m): ``wall_offsets`` is a callable
     (name, t) → dz or a mapping name → dz or name → callable(t) → dz; walls it omits stay put
-    (see :func:`motion_offset`). Files of an earlier, longer series in the same
+    (see :func:`motion_offset`). A wall named in ``until`` is there up to that time (s)
+    and an empty mesh after it (a gate removed at t = 0 shows in the first frame only), so
+    the part keeps a dataset at every time. Files of an earlier, longer series in the same
     directory are left alone but are not listed in the index.
     """
     _check_times(frames)
@@ -127,9 +148,12 @@ def write_series(frames: list[tuple[float, Frame]], meshes: dict[str, Path] | No
         meshio.write(directory / file, _particles(frame))
         entries.append((t, 0, "particles", file))
         for part, (name, (points, triangles)) in enumerate(walls.items(), start=1):
-            moved = points + np.array([0.0, 0.0, _offset(wall_offsets, name, t)])
             file = f"{name}_{i:0{INDEX_WIDTH}d}.vtu"
-            meshio.write(directory / file, meshio.Mesh(moved, [("triangle", triangles)]))
+            if until and name in until and t > until[name]:
+                write_empty_vtu(directory / file)
+            else:
+                moved = points + np.array([0.0, 0.0, _offset(wall_offsets, name, t)])
+                meshio.write(directory / file, meshio.Mesh(moved, [("triangle", triangles)]))
             entries.append((t, part, name, file))
     return write_pvd(entries, directory / "series.pvd")
 
@@ -157,7 +181,11 @@ def _draw_grains(ax, u: np.ndarray, v: np.ndarray, radius: np.ndarray, colour: n
     return circles
 
 
-def _draw_bars(top_ax, side_ax, bars) -> None:
+#: line style of a wall that stood until t = 0 and was removed then (a gate)
+REMOVED_STYLE = {"ls": "--", "ec": "tab:red", "lw": 1.0}
+
+
+def _draw_bars(top_ax, side_ax, bars, removed: bool = False) -> None:
     """Round bars as grey discs from above and as their outlines from the side."""
     from matplotlib.patches import Circle, Rectangle
     for x, y in bars.centres:
@@ -167,16 +195,51 @@ def _draw_bars(top_ax, side_ax, bars) -> None:
                                     zorder=3))
 
 
+def _draw_vfunnel(top_ax, side_ax, funnel, removed: bool = False) -> None:
+    """The funnel's inner outline: its x–z profile from the side (the depth runs along the
+    line of sight) and its top opening from above."""
+    from matplotlib.patches import Polygon, Rectangle
+    wo, wt = funnel.outlet_width / 2, funnel.top_width / 2
+    zo = funnel.z0 + funnel.outlet_height
+    profile = [(-wt, funnel.z1), (-wo, zo), (-wo, funnel.z0), (wo, funnel.z0), (wo, zo),
+               (wt, funnel.z1)]
+    side_ax.add_patch(Polygon(profile, closed=False, fill=False, ec="0.25", lw=1.0,
+                              zorder=3))
+    top_ax.add_patch(Rectangle((-wt, -funnel.depth / 2), 2 * wt, funnel.depth, fill=False,
+                               ec="0.25", lw=1.0, zorder=3))
+    top_ax.add_patch(Rectangle((-wo, -funnel.depth / 2), 2 * wo, funnel.depth, fill=False,
+                               ec="0.25", lw=0.6, ls=":", zorder=3))
+
+
+def _draw_gate(top_ax, side_ax, gate, removed: bool = False) -> None:
+    """The gate's plate: its upper face from the side, its outline from above; dashed red
+    when it was removed at t = 0."""
+    from matplotlib.patches import Rectangle
+    style = REMOVED_STYLE if removed else {"ec": "0.25", "lw": 1.0}
+    w, d = gate.width / 2, gate.depth / 2
+    side_ax.add_patch(Rectangle((-w, gate.z - gate.thickness), 2 * w, gate.thickness,
+                                fill=False, zorder=3, **style))
+    top_ax.add_patch(Rectangle((-w, -d), 2 * w, 2 * d, fill=False, zorder=3, **style))
+    if removed:
+        side_ax.annotate("gate, removed at t = 0", (w, gate.z - gate.thickness / 2),
+                         xytext=(4, 0), textcoords="offset points", va="center",
+                         fontsize=7, color=REMOVED_STYLE["ec"])
+
+
 DRAWN["bars"] = _draw_bars
+DRAWN["vfunnel"] = _draw_vfunnel
+DRAWN["gate"] = _draw_gate
 
 
 def snapshot_png(frame: Frame, path: Path, *, title: str | None = None,
-                 extent: float | None = None, dpi: int = PNG_DPI, walls=()) -> Path:
+                 extent: float | None = None, dpi: int = PNG_DPI, walls=(),
+                 removed=()) -> Path:
     """A PNG of one frame, normally the heap at rest: top view (x, y) and side view (x, z),
     grains drawn to scale and coloured by height z (m). ``extent`` is the half-width of the
-    view about the axis (m), by default that of the grains; ``walls`` are the shapes
-    standing in the scene, drawn over the grains where they stand in the grains' way (the
-    plate and the lifted cone are not drawn)."""
+    view about the axis (m), by default that of the grains and the drawn walls; ``walls``
+    are the shapes standing in the scene, drawn over the grains where they stand in the
+    grains' way (the plate and the lifted cone are not drawn); ``removed`` the shapes that
+    stood until t = 0 (a gate), drawn dashed where they were."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.colors import Normalize
     from matplotlib.figure import Figure
@@ -187,8 +250,13 @@ def snapshot_png(frame: Frame, path: Path, *, title: str | None = None,
     if missing or not len(frame):
         raise InputError(f"snapshot of step {frame.step}: "
                          + (f"columns {missing} missing" if missing else "no grains"))
+    drawn = [(w, False) for w in walls if w.kind in DRAWN]
+    drawn += [(w, True) for w in removed if w.kind in DRAWN]
     half, top = _view_limits(frame, extent)
-    top = max([top, *((1 + VIEW_MARGIN) * w.z1 for w in walls if w.kind in DRAWN)])
+    top = max([top, *((1 + VIEW_MARGIN) * w.z1 for w, _ in drawn)])
+    if extent is None:
+        half = max([half, *((1 + VIEW_MARGIN) * max(abs(c) for c in w.bbox[0][:2] +
+                                                     w.bbox[1][:2]) for w, _ in drawn)])
     x, y, z, r = frame["x"], frame["y"], frame["z"], frame["radius"]
     norm = Normalize(float(z.min()), float(z.max()) if z.max() > z.min() else float(z.min()) + 1)
     # A bare Figure on the Agg canvas: no pyplot state, no display needed.
@@ -205,9 +273,8 @@ def snapshot_png(frame: Frame, path: Path, *, title: str | None = None,
     circles = _draw_grains(side_ax, x[order], z[order], r[order], z[order], norm)
     side_ax.set(xlim=(-half, half), ylim=(0, top), xlabel="x (m)", ylabel="z (m)",
                 title="side view", aspect="equal")
-    for w in walls:
-        if w.kind in DRAWN:
-            DRAWN[w.kind](top_ax, side_ax, w)
+    for w, gone in drawn:
+        DRAWN[w.kind](top_ax, side_ax, w, removed=gone)
     fig.colorbar(circles, ax=side_ax, label="z (m)", shrink=0.8)
     if title:
         fig.suptitle(title)

@@ -281,6 +281,11 @@ class Scene(ABC):
     def check(self, model: "Model") -> None:
         """Refuse, in one line, a fidelity the scene cannot model for a physical reason."""
 
+    def snapshot_time(self, curve: pd.DataFrame) -> float | None:
+        """The time (s from t = 0) whose frame the snapshot shows, from the run's curve;
+        None: the final state (a heap at rest)."""
+        return None
+
     def paired(self) -> "Scene | None":
         """A scene whose result of the same mix, fidelity, seed and engine completes this
         one's (e.g. the J-Ring's passing ability needs the slump flow)."""

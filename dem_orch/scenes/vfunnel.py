@@ -310,6 +310,12 @@ class VFunnelScene(Scene):
                 Wall("collar", RectTube(self.top_width, self.depth, c0, c1, t),
                      removed_after="fill"))
 
+    def snapshot_time(self, curve: pd.DataFrame) -> float | None:
+        """When half the mass has left: the flow through the taper and the outlet, which the
+        empty funnel at the end no longer shows (a blockage never gets there: its final,
+        retained state is shown)."""
+        return first_time(curve["t"].to_numpy(), curve["discharged"].to_numpy() >= 0.5)
+
     def stages(self, psd: SizeDistribution) -> tuple[Stage, ...]:
         """Fill until at rest with the gate closed; strike off at fill_level and let stand;
         remove the gate (t = 0) and run until no grain is left above the sink, or the grains

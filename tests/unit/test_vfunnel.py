@@ -618,3 +618,14 @@ def test_metric_specs_name_the_study_quantity():
     assert s.spec("t_v").show(None) == "not reached"
     assert s.spec("fill_packing").show(0.583) == "58.3 %"
     assert s.curve.column == "discharged"
+
+
+def test_the_snapshot_shows_the_frame_when_half_the_mass_has_left():
+    import pandas as pd
+    scene = load_scene("vfunnel")
+    curve = pd.DataFrame({"t": [0.0, 0.5, 1.0, 1.5, 2.0],
+                          "discharged": [0.0, 0.2, 0.45, 0.7, 1.0]})
+    assert scene.snapshot_time(curve) == 1.5
+    # A blockage that holds more than half: the final, retained state.
+    assert scene.snapshot_time(curve.assign(discharged=curve["discharged"] / 3)) is None
+    assert load_scene("slump").snapshot_time(curve) is None

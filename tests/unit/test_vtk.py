@@ -149,3 +149,40 @@ def test_snapshot_of_an_empty_frame_is_refused(tmp_path):
     empty = Frame(3, np.zeros((3, 2)), {k: np.empty(0) for k in ("x", "y", "z", "radius")})
     with pytest.raises(InputError, match="snapshot of step 3: no grains"):
         vtk.snapshot_png(empty, tmp_path / "empty.png")
+
+
+def test_a_wall_removed_at_a_time_is_an_empty_piece_after_it(tmp_path, frames, walls):
+    # The plate stands to t = 0.5 s: the frames at 0 and 0.5 s carry its mesh, the one at
+    # 1.25 s an unstructured grid of no points, so the part keeps a dataset at every time.
+    pvd = vtk.write_series(frames, {"plate": walls["plate"]}, tmp_path, until={"plate": 0.5})
+    plates = [d for d in datasets(pvd) if d["name"] == "plate"]
+    assert [float(d["timestep"]) for d in plates] == list(TIMES)
+    stl = meshio.read(walls["plate"], file_format="stl")
+    for d in plates[:2]:
+        assert len(meshio.read(tmp_path / d["file"]).points) == len(stl.points)
+    piece = ET.parse(tmp_path / plates[2]["file"]).getroot().find("UnstructuredGrid/Piece")
+    assert piece.get("NumberOfPoints") == "0" and piece.get("NumberOfCells") == "0"
+
+
+def test_snapshot_draws_the_funnel_and_the_removed_gate_dashed(tmp_path):
+    from dem_orch.shapes import Gate, VFunnel
+    funnel = VFunnel(0.49, 0.425, 0.065, 0.15, 0.075, 0.2, 0.01)
+    gate = Gate(0.085, 0.095, 0.2, 0.01)
+    rng = np.random.default_rng(3)
+    n = 200
+    f = Frame(0, np.zeros((3, 2)), {"x": rng.uniform(-0.03, 0.03, n),
+                                    "y": rng.uniform(-0.03, 0.03, n),
+                                    "z": rng.uniform(0.2, 0.5, n),
+                                    "radius": np.full(n, 0.004)})
+    plain = imread(vtk.snapshot_png(f, tmp_path / "plain.png"))
+    drawn = imread(vtk.snapshot_png(f, tmp_path / "funnel.png", walls=[funnel],
+                                    removed=[gate]))
+    assert plain.shape == drawn.shape
+
+    def red(img):   # matplotlib's tab:red, the removed wall's colour
+        return np.all(np.abs(img[..., :3] - np.array([214, 39, 40]) / 255) < 0.06,
+                      axis=-1).sum()
+    assert red(plain) == 0 and red(drawn) > 30
+    # Standing, the gate is drawn in the funnel's grey, not dashed red.
+    standing = imread(vtk.snapshot_png(f, tmp_path / "closed.png", walls=[funnel, gate]))
+    assert red(standing) == 0
