@@ -59,32 +59,69 @@ def _fidelity(preset: str, overrides: dict, scene: str | None = None):
     return fid.replace(name=fid.name + ("+" if changes else ""), **changes) if changes else fid
 
 
-def _settings(pairs: tuple[str, ...]) -> dict[str, dict[str, float]]:
-    """``--set mix.e_pp=0.3 --set scene.lift_speed=0.1`` → {"mix": {...}, "scene": {...}}."""
+def _setting_value(raw: str):
+    """A ``--set`` value typed as TOML types it (a number, true/false, a quoted string), a
+    bare word as text: the parameter's own check then refuses a value of the wrong type, as
+    it does in a scene file."""
+    import tomllib
+    text = raw.strip()
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _settings(pairs: tuple[str, ...]) -> dict[str, dict]:
+    """``--set mix.e_pp=0.3 --set scene.standard=en`` → {"mix": {...}, "scene": {...}}."""
     from .errors import InputError
-    out: dict[str, dict[str, float]] = {"mix": {}, "scene": {}}
+    out: dict[str, dict] = {"mix": {}, "scene": {}}
     for pair in pairs:
         key, sep, raw = pair.partition("=")
         group, dot, name = key.strip().partition(".")
-        if not sep or not dot or group not in out or not name:
-            raise InputError(f"--set {pair!r}: expected mix.<parameter>=<number> or "
-                             "scene.<parameter>=<number>, e.g. --set mix.e_pp=0.3")
-        try:
-            out[group][name] = float(raw)
-        except ValueError:
-            raise InputError(f"--set {pair!r}: {raw!r} is not a number") from None
+        if not sep or not dot or group not in out or not name or not raw.strip():
+            raise InputError(f"--set {pair!r}: expected mix.<parameter>=<value> or "
+                             "scene.<parameter>=<value>, e.g. --set mix.e_pp=0.3")
+        name = name.strip()
+        if name in ("name", "path"):
+            raise InputError(f"--set {pair!r}: {group}.{name} is not a parameter; choose the "
+                             f"{group} by {'--mix' if group == 'mix' else '--scene'}")
+        out[group][name] = _setting_value(raw)
     return out
 
 
+def _whole_numbers(cls) -> set[str]:
+    """The integer parameters of a scene class and of the scenes it is built on."""
+    import dataclasses
+    import typing
+    hints = typing.get_type_hints(cls)
+    out = set()
+    for f in dataclasses.fields(cls):
+        kind = hints[f.name]
+        if kind is int:
+            out.add(f.name)
+        elif dataclasses.is_dataclass(kind):
+            out |= _whole_numbers(kind)
+    return out
+
+
+def _as_floats(overrides: dict, whole: set[str] = frozenset()) -> dict:
+    """An integer given to a real-valued parameter is that real number (1 and 1.0 are one
+    state, one run directory); integer parameters keep theirs."""
+    return {k: float(v) if type(v) is int and k not in whole else v
+            for k, v in overrides.items()}
+
+
 def _scene(scene: str, overrides: dict):
-    from .scenes import load_scene
+    from .scenes import KINDS, load_scene, scene_data
     path = Path(scene)
-    if path.suffix == ".toml":
-        if not path.is_file():
-            from .errors import InputError
-            raise InputError(f"scene file {scene} not found")
-        return load_scene(path.stem, path, **overrides)
-    return load_scene(scene, **overrides)
+    if path.suffix == ".toml" and not path.is_file():
+        from .errors import InputError
+        raise InputError(f"scene file {scene} not found")
+    name, file = (path.stem, path) if path.suffix == ".toml" else (scene, None)
+    if overrides:
+        kind, _, _ = scene_data(name, file)
+        overrides = _as_floats(overrides, _whole_numbers(KINDS[kind]))
+    return load_scene(name, file, **overrides)
 
 
 def _mix(mix: str, mix_file, overrides: dict):
@@ -96,7 +133,7 @@ def _mix(mix: str, mix_file, overrides: dict):
         known = [k for k in chosen.as_dict() if k != "name"]
         raise InputError(f"--set mix.{min(unknown)}: unknown mix parameter; "
                          f"parameters: {', '.join(known)}")
-    return chosen.replace(**overrides) if overrides else chosen
+    return chosen.replace(**_as_floats(overrides)) if overrides else chosen
 
 
 def _case(mix: str, scene: str, preset: str, engine: str, engine_path, seed: int, overrides,

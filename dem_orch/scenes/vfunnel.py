@@ -382,9 +382,11 @@ class VFunnelScene(Scene):
             if not isinstance(data.get(section, {}), dict):
                 raise InputError(f"{where}: {section} must be a [section]")
         geometry = data.get("geometry", {})
+        given = "standard" in overrides
         standard = overrides.pop("standard", geometry.pop("standard", None))
-        if standard not in STANDARDS:
-            raise InputError(f"{where}: [geometry] standard = {standard!r}; use "
+        if not isinstance(standard, str) or standard not in STANDARDS:
+            origin = f"scene {name}" if given else f"{where}: [geometry]"
+            raise InputError(f"{origin}: standard = {standard!r}; use "
                              + " or ".join(f'"{k}"' for k in STANDARDS))
         dims = {k: geometry.pop(k, v) for k, v in STANDARDS[standard].items()}
         level = data.get("filling", {}).pop("level", None)

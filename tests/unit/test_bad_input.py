@@ -54,8 +54,16 @@ CASES_TABLE = [
     ("negative rolling friction", ["--set", "mix.mu_r_pw=-1"], ["mu_r_pw = -1.0"]),
     ("negative surface energy", ["--set", "mix.gamma=-1"], ["gamma = -1.0", "0 <= γ"]),
     ("unknown mix parameter", ["--set", "mix.bogus=1"], ["unknown mix parameter", "e_pp"]),
-    ("set without group", ["--set", "e_pp=0.5"], ["expected mix.<parameter>=<number>"]),
-    ("set not a number", ["--set", "mix.e_pp=abc"], ["'abc' is not a number"]),
+    ("set without group", ["--set", "e_pp=0.5"], ["expected mix.<parameter>=<value>"]),
+    ("set without value", ["--set", "mix.e_pp="], ["expected mix.<parameter>=<value>"]),
+    ("set not a number", ["--set", "mix.e_pp=abc"], ["e_pp = 'abc' is not a finite number"]),
+    ("set a list", ["--set", "mix.gamma=[1, 2]"], ["gamma = [1, 2] is not a finite number"]),
+    ("set text for a length", ["--set", "scene.lift_speed=fast"],
+     ["lift_speed = 'fast' is out of range", "positive"]),
+    ("set true for a length", ["--set", "scene.lift_speed=true"], ["lift_speed = True"]),
+    ("set the scene's name", ["--set", "scene.name=x"],
+     ["scene.name is not a parameter", "--scene"]),
+    ("set the mix's name", ["--set", "mix.name=A1"], ["mix.name is not a parameter", "--mix"]),
     ("zero lift speed", ["--set", "scene.lift_speed=0"], ["lift_speed = 0.0", "positive"]),
     ("cone that does not close", ["--set", "scene.cone_top_diameter=0.3"],
      ["cone_top_diameter = 0.3", "< cone_bottom_diameter"]),
@@ -133,3 +141,22 @@ def test_missing_engine_names_the_install_command(capsys, monkeypatch):
     assert exit_.value.code == 3
     (line,) = capsys.readouterr().err.strip().splitlines()
     assert "no lammps executable found" in line and "apt-get install lammps" in line
+
+
+def test_set_values_are_typed_as_in_a_scene_file():
+    from dem_orch.cli import _mix, _scene, _settings
+    s = _settings(("scene.standard=en", "scene.depth=0.08", "mix.e_pp=0.3",
+                   'scene.gate_width="0.1"'))
+    assert s["scene"] == {"standard": "en", "depth": 0.08, "gate_width": "0.1"}
+    assert _scene("vfunnel", {"standard": "en"}).top_width == pytest.approx(0.515)
+    # 1 and 1.0 are one value of a real parameter: one state, one run directory.
+    whole, real = _scene("slump", _settings(("scene.lift_speed=1",))["scene"]), \
+        _scene("slump", _settings(("scene.lift_speed=1.0",))["scene"])
+    assert whole == real and type(whole.lift_speed) is float
+    assert _mix("B1", None, _settings(("mix.gamma=1",))["mix"]).as_dict() == \
+        _mix("B1", None, {"gamma": 1.0}).as_dict()
+    # An integer parameter keeps its integer, in the J-Ring's own and its slump's fields.
+    ring = _scene("jring", _settings(("scene.bars=12",))["scene"])
+    assert ring.bars == 12 and type(ring.bars) is int
+    assert type(_scene("jring", _settings(("scene.spread_directions=8",))["scene"])
+                .slump.spread_directions) is int
