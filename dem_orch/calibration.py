@@ -6,12 +6,30 @@ rebound further; LIGGGHTS delivers its coefficientRestitution only without cohes
 takes B1's 0.249 down to 0.14). So the input is found by bisection on collisions run at the
 conditions of the scene (grain size, model modulus, timestep, impact speed), and cached by
 those.
+
+The verdict. With JKR cohesion the rebound is not continuous in the input: the neck breaks
+on a whole timestep, so e(input) jumps (LAMMPS 2021, B1 pp at 0.3 T_R: from 0.2315 to 0.2583
+between two inputs 0.001 apart) and the closest point can miss the target by up to half a
+jump. A miss within ``TOLERANCE`` is a calibration; within ``STEP_TOLERANCE`` it is kept
+with a notice naming the miss; beyond it the target is out of this contact's reach (the
+cohesion holds or releases the pair whatever the damping) and the calibration is an error
+naming the fix.
+
+The cache. ``$XDG_CACHE_HOME/dem_orch/calibration.json`` maps a key (the hash of the engine
+build, the calibration templates, the contact without its damping input and the conditions)
+to the result and those inputs. On load an entry is checked against the request (engine
+build, kind, conditions, target), its numbers for range and its checksum for edits; an
+entry that fails is calibrated again, with a notice. A damaged file is moved aside. Writes
+hold a lock on ``calibration.json.lock``, merge with what other processes wrote meanwhile,
+and replace the file atomically.
 """
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
+import math
 import os
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -21,12 +39,16 @@ from .engines.lammps import Contact
 from .engines.profiles import EngineProfile
 from .errors import EngineError
 from .execute import run_scratch
+from .workspace import notice, write_atomic
 
 #: damping model → (lowest input, highest input, does e rise with the input?)
 BRACKETS = {"tsuji": (1e-3, 0.999, True), "viscoelastic": (0.0, 1e10, False),
             # LIGGGHTS refuses coefficientRestitution <= 0.05; 1 is undamped.
             "coefficientRestitution": (0.06, 1.0, True)}
 TOLERANCE = 0.002   # |e_measured − e_target| at which the bisection stops
+#: the largest miss kept (with a notice): half the largest jump of e(input) measured where
+#: the JKR neck breaks on a whole step (0.027, LAMMPS 2021, B1 pp), rounded up
+STEP_TOLERANCE = 0.015
 
 
 @dataclass(frozen=True)
@@ -65,14 +87,112 @@ def _cache_path() -> Path:
     return base / "dem_orch" / "calibration.json"
 
 
-def _key(profile: EngineProfile, kind: str, contact: Contact, cond: Conditions) -> str:
+def _state(profile: EngineProfile, kind: str, contact: Contact, cond: Conditions) -> dict:
+    """What a calibration's result depends on."""
     h = hashlib.sha256()
     for path in template(profile.engine).calibration_templates():
         h.update(path.name.encode())
         h.update(path.read_bytes())
-    state = {"profile": profile.key, "templates": h.hexdigest(), "kind": kind,
-             "contact": asdict(replace(contact, damping_input=0.0)), "cond": asdict(cond)}
+    return {"profile": profile.key, "templates": h.hexdigest(), "kind": kind,
+            "contact": asdict(replace(contact, damping_input=0.0)), "cond": asdict(cond)}
+
+
+def _key(profile: EngineProfile, kind: str, contact: Contact, cond: Conditions) -> str:
+    state = _state(profile, kind, contact, cond)
     return hashlib.sha256(json.dumps(state, sort_keys=True).encode()).hexdigest()[:20]
+
+
+def _checksum(entry: dict) -> str:
+    body = {k: v for k, v in entry.items() if k != "checksum"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
+
+
+def _number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) \
+        and math.isfinite(value)
+
+
+def entry_problem(entry, profile: EngineProfile, kind: str, contact: Contact,
+                  cond: Conditions) -> str | None:
+    """Why a cached entry cannot stand for this calibration (None: it can): another engine
+    build, kind, conditions or target than asked for, numbers out of range, or content
+    edited since it was written (its checksum). Entries written before checksums were kept
+    are checked on everything but the checksum."""
+    if not isinstance(entry, dict):
+        return "not a JSON object"
+    for field_, want in (("profile", profile.key), ("kind", kind),
+                         ("conditions", asdict(cond)), ("target", contact.restitution)):
+        if entry.get(field_) != want:
+            return f"{field_} is {entry.get(field_)!r}, not {want!r}"
+    if "state" in entry and entry["state"] != _state(profile, kind, contact, cond):
+        return "made from other inputs"
+    lo, hi, _ = BRACKETS[contact.damping]
+    x, e = entry.get("input"), entry.get("measured")
+    if not (_number(x) and lo <= x <= hi):
+        return f"damping input {x!r} is outside {lo}–{hi}"
+    if not (_number(e) and 0.0 <= e <= 1.0):
+        return f"measured restitution {e!r} is outside 0–1"
+    if abs(e - contact.restitution) > STEP_TOLERANCE:
+        return f"measured {e:.4f} misses the target by more than {STEP_TOLERANCE}"
+    if "checksum" in entry and entry["checksum"] != _checksum(entry):
+        return "edited since it was written (checksum)"
+    return None
+
+
+def _load(cache: Path) -> dict:
+    """The cache's entries; a damaged file is moved aside (``.damaged``) and counts as
+    empty."""
+    try:
+        stored = json.loads(cache.read_text(encoding="utf-8"))
+        if isinstance(stored, dict):
+            return stored
+        problem = "not a JSON object"
+    except FileNotFoundError:
+        return {}
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        problem = str(exc)
+    aside = cache.with_name(cache.name + ".damaged")
+    try:
+        cache.replace(aside)
+    except OSError:
+        aside = cache
+    notice(f"calibration cache {cache} is damaged ({problem}); kept as {aside}; calibrating "
+           "again")
+    return {}
+
+
+def _store(cache: Path, key: str, entry: dict) -> None:
+    """Add ``entry`` under ``key``: under the cache's lock, merged with the file as it is
+    now, replaced atomically."""
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    with open(cache.with_name(cache.name + ".lock"), "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        stored = _load(cache)
+        stored[key] = entry | {"checksum": _checksum(entry)}
+        write_atomic(cache, json.dumps(stored, indent=1, sort_keys=True))
+
+
+#: calibrations whose miss this process has already told of
+_NOTED: set[str] = set()
+
+
+def _verdict(profile: EngineProfile, kind: str, contact: Contact, cond: Conditions,
+             entry: dict) -> None:
+    """A notice for a miss the JKR step explains; an error for one nothing but the contact's
+    own reach explains."""
+    miss = abs(entry["measured"] - entry["target"])
+    where = (f"{profile.engine}: restitution {entry['target']} ({kind}) calibrates to "
+             f"{entry['measured']:.4f}")
+    if miss > STEP_TOLERANCE:
+        raise EngineError(f"{where}, off by {miss:.3f}: out of reach of damping "
+                          f"{contact.damping} at {cond.speed:g} m/s (the cohesion holds or "
+                          f"releases the pair whatever the damping); lower the surface "
+                          f"energy gamma or raise the scene's [calibration] impact_speed")
+    if miss > TOLERANCE and _key(profile, kind, contact, cond) not in _NOTED:
+        _NOTED.add(_key(profile, kind, contact, cond))
+        notice(f"{where}, off by {miss:.4f} (> {TOLERANCE}): the JKR neck breaks on a whole "
+               f"timestep, so the rebound jumps past the target; a smaller dt_fraction "
+               f"narrows the jump")
 
 
 def calibrate(profile: EngineProfile, kind: str, contact: Contact, cond: Conditions,
@@ -84,9 +204,16 @@ def calibrate(profile: EngineProfile, kind: str, contact: Contact, cond: Conditi
     """
     key = _key(profile, kind, contact, cond)
     cache = _cache_path()
-    stored = json.loads(cache.read_text()) if cache.exists() else {}
-    if use_cache and key in stored:
-        return stored[key]
+    if use_cache:
+        stored = _load(cache)
+        if key in stored:
+            problem = entry_problem(stored[key], profile, kind, contact, cond)
+            if problem is None:
+                _verdict(profile, kind, contact, cond, stored[key])
+                return {k: v for k, v in stored[key].items() if k not in ("checksum",
+                                                                          "state")}
+            notice(f"calibration cache {cache}: entry {key} ({kind}) not used: {problem}; "
+                   "calibrating again")
     target = contact.restitution
     lo, hi, rising = BRACKETS[contact.damping]
 
@@ -123,12 +250,9 @@ def calibrate(profile: EngineProfile, kind: str, contact: Contact, cond: Conditi
     x, e = best
     result = {"input": x, "measured": e, "target": target, "runs": runs,
               "profile": profile.key, "kind": kind, "conditions": asdict(cond)}
-    cache.parent.mkdir(parents=True, exist_ok=True)
-    stored = json.loads(cache.read_text()) if cache.exists() else {}
-    stored[key] = result
-    tmp = cache.with_suffix(f".{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(stored, indent=1, sort_keys=True))
-    tmp.replace(cache)
+    # An error leaves nothing in the cache: the next call tries again (after the fix).
+    _verdict(profile, kind, contact, cond, result)
+    _store(cache, key, result | {"state": _state(profile, kind, contact, cond)})
     return result
 
 

@@ -61,6 +61,23 @@ def calibrate_case(case: Case, model: Model | None = None) -> dict:
     return {kind: calibrate(case.profile, kind, c[kind], cond) for kind in ("pp", "pw")}
 
 
+def calibration_changed(case: Case, directory: Path, model: Model | None = None) -> str | None:
+    """Why the damping inputs a run directory used (its ``calibration.json``) are not the
+    ones the case calibrates to now (None: they are). The run's hash covers its deck's
+    sources, not the calibration's: a recalibration (new calibration templates, a cache
+    entry found edited and measured again) must not leave a result run with other inputs
+    standing."""
+    try:
+        used = json.loads((directory / "calibration.json").read_text())
+        used = {k: used[k]["input"] for k in ("pp", "pw")}
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        return f"calibration.json is missing or damaged ({type(exc).__name__})"
+    now = {k: v["input"] for k, v in calibrate_case(case, model).items()}
+    if used != now:
+        return (f"it ran with damping inputs {used}, the case calibrates to {now} now")
+    return None
+
+
 def run_case(case: Case, root: Path, force: bool = False, progress: bool = True,
              vtk: bool = False) -> dict:
     """Run (or reuse) a case; returns its results (the scene's metrics and the run's facts).
@@ -90,6 +107,8 @@ def run_case(case: Case, root: Path, force: bool = False, progress: bool = True,
     with ws.locked(case):
         if not force:
             problem = ws.check(case)
+            if problem is None:
+                problem = calibration_changed(case, ws.final)
             if problem is None:
                 served = _serve(case, ws, vtk)
                 if served is not None:
@@ -297,6 +316,10 @@ def _execute(case: Case, directory: Path, resume: bool = True, progress: bool = 
     tpl.supports(plan, case.profile)
     tpl.wall_files(plan, model)
     preflight = _preflight(case, model)
+    # Restart files of a run with other damping inputs are not resumed: its state is theirs.
+    if resume and (directory / "calibration.json").exists() \
+            and calibration_changed(case, directory, model) is not None:
+        resume = False
     cal = calibrate_case(case, model)
     write_atomic(directory / "calibration.json", json.dumps(cal, indent=1))
     inputs = {k: v["input"] for k, v in cal.items()}

@@ -704,6 +704,8 @@ class Stub:
     def install(self, monkeypatch) -> None:
         monkeypatch.setattr(run_module, "_execute", self.execute)
         monkeypatch.setattr(run_module, "write_pictures", self.pictures)
+        monkeypatch.setattr(run_module, "calibrate_case",
+                            lambda case, model=None: CALIBRATION)
 
     def observed(self) -> list[dict]:
         if not self.path.exists():
@@ -728,6 +730,7 @@ class Stub:
             lineage, start = uuid.uuid4().hex, 0
             lineage_file.write_text(lineage)
         (directory / "final.dump").unlink(missing_ok=True)
+        (directory / "calibration.json").write_text(json.dumps(CALIBRATION))
         for k in range(start + 1, PARTS + 1):
             if self.fail_at == k:
                 raise EngineError(f"lammps failed: ERROR: fake failure at part {k}")

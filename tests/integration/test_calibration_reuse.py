@@ -1,0 +1,41 @@
+"""A finished result stands only for the damping inputs it ran with: after a recalibration
+to other inputs it is run again (the run's hash covers its deck's sources, not the
+calibration's)."""
+
+import json
+
+import pytest
+
+from dem_orch.engines.profiles import find_engines, probe
+from dem_orch.run import calibration_changed, run_case
+
+pytestmark = pytest.mark.engine
+
+
+@pytest.fixture(scope="module")
+def profile():
+    builds = find_engines("lammps")
+    if not builds:
+        pytest.skip("no LAMMPS executable found")
+    return probe("lammps", builds[0])
+
+
+def test_a_result_run_with_other_damping_inputs_is_run_again(profile, make_case, tmp_path,
+                                                             capsys):
+    case = make_case(profile)
+    first = run_case(case, tmp_path, progress=False)
+    directory = case.directory(tmp_path)
+    assert calibration_changed(case, directory) is None
+    assert run_case(case, tmp_path, progress=False).get("cached")
+    # As if the calibration had been redone to another input since the run.
+    record = json.loads((directory / "calibration.json").read_text())
+    record["pp"]["input"] *= 1.5
+    (directory / "calibration.json").write_text(json.dumps(record))
+    assert "it ran with damping inputs" in calibration_changed(case, directory)
+    capsys.readouterr()
+    again = run_case(case, tmp_path, progress=False)
+    assert not again.get("cached")
+    assert "finished result not reused: it ran with damping inputs" in capsys.readouterr().err
+    # Run again with the inputs the case calibrates to: the same result as the first time.
+    assert again["slump_flow"] == pytest.approx(first["slump_flow"], abs=1e-9)
+    assert calibration_changed(case, directory) is None

@@ -1,0 +1,162 @@
+"""The calibration's verdict and its cache: an entry is served only for the request it was
+made for and as it was written; a damaged file, an edit or a miss is never served silently.
+
+The bisection's collisions are replaced by a known rebound law e(input) (monotone, with a
+jump where the JKR neck would break on a whole step); what is tested is what the code does
+with the rebounds, not the engine (tests/integration/test_lammps_two_body.py runs that)."""
+
+import json
+from dataclasses import replace
+
+import pytest
+
+from dem_orch import calibration as cal
+from dem_orch.calibration import Conditions
+from dem_orch.engines.lammps import Contact
+from dem_orch.engines.profiles import CAPABILITIES, EngineProfile
+from dem_orch.errors import EngineError
+
+PROFILE = EngineProfile("lammps", "/usr/bin/lmp", "29 Sep 2021 - Update 2", None, {},
+                        CAPABILITIES["lammps"][0][1])
+CONTACT = Contact("jkr", 5e7, 0.25, 0.185, "tsuji", 0.0, 4.6e7, 0.93, 0.192, 0.172, 900.0,
+                  0.64, 5e7, 0.249)
+COND = Conditions(0.004, 2530.0, 0.5, 0.3, 2e7, 0.25)
+
+
+def smooth(x):
+    """e rises linearly with the tsuji input, 0 → 0.05, 1 → 0.95."""
+    return 0.05 + 0.9 * x
+
+
+def jump(at, low, high):
+    """e rises slowly and jumps from ``low`` to ``high`` at input ``at``."""
+    return lambda x: low - 0.1 * (at - x) if x < at else high + 0.1 * (x - at)
+
+
+@pytest.fixture
+def engine(monkeypatch, tmp_path):
+    """The rebound law the bisection sees (set ``engine.law``) and the number of calls."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setattr(cal, "_NOTED", set())
+
+    class Engine:
+        law = staticmethod(smooth)
+        calls = 0
+    e = Engine()
+
+    def measure(profile, kind, contact, cond):
+        e.calls += 1
+        return e.law(contact.damping_input)
+    monkeypatch.setattr(cal, "measure_restitution", measure)
+    return e
+
+
+def cache_file():
+    return cal._cache_path()
+
+
+def test_a_smooth_law_calibrates_within_tolerance_and_is_cached(engine, capsys):
+    r = cal.calibrate(PROFILE, "pp", CONTACT, COND)
+    assert r["measured"] == pytest.approx(0.249, abs=cal.TOLERANCE)
+    assert r["input"] == pytest.approx((0.249 - 0.05) / 0.9, abs=0.003)
+    calls = engine.calls
+    again = cal.calibrate(PROFILE, "pp", CONTACT, COND)
+    assert again == r and engine.calls == calls          # served, no collision run
+    assert capsys.readouterr().err == ""
+    (entry,) = json.loads(cache_file().read_text()).values()
+    # The entry carries the inputs that made it, and a checksum over all of it.
+    assert entry["state"]["cond"] == COND.__dict__ and entry["state"]["kind"] == "pp"
+    assert entry["checksum"] == cal._checksum(entry)
+
+
+def test_a_miss_within_half_a_step_is_kept_with_a_notice(engine, capsys):
+    engine.law = jump(0.3, 0.240, 0.2577)   # best point 0.2577 or 0.240: off by 0.0087–0.009
+    r = cal.calibrate(PROFILE, "pp", CONTACT, COND)
+    assert cal.TOLERANCE < abs(r["measured"] - 0.249) <= cal.STEP_TOLERANCE
+    err = capsys.readouterr().err
+    assert "calibrates to" in err and "JKR neck breaks on a whole timestep" in err
+    # Once per process: served from the cache again, it is not repeated ...
+    cal.calibrate(PROFILE, "pp", CONTACT, COND)
+    assert capsys.readouterr().err == ""
+    # ... but the next process (a later dem-run) is told again: the miss is never silent.
+    cal._NOTED.clear()
+    cal.calibrate(PROFILE, "pp", CONTACT, COND)
+    assert "calibrates to" in capsys.readouterr().err
+
+
+def test_a_target_out_of_reach_is_an_error_naming_the_fix_and_is_not_cached(engine):
+    engine.law = jump(0.3, 0.158, 0.40)     # cohesion captures or releases the pair
+    with pytest.raises(EngineError, match=r"restitution 0\.249 \(pp\) calibrates to 0\.158"
+                                          r"\d, off by 0\.09\d: out of reach .* lower the "
+                                          r"surface energy gamma or raise the scene's "
+                                          r"\[calibration\] impact_speed"):
+        cal.calibrate(PROFILE, "pp", CONTACT, COND)
+    assert not cache_file().exists()
+
+
+def _cached(engine):
+    cal.calibrate(PROFILE, "pp", CONTACT, COND)
+    stored = json.loads(cache_file().read_text())
+    (key,) = stored
+    return stored, key
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda e: e.update(input=0.9), "edited since it was written"),
+    (lambda e: e.update(measured=float("nan")) or e.update(checksum="x"), "outside 0–1"),
+    (lambda e: e.update(input=-3.0), "damping input -3.0 is outside"),
+    (lambda e: e.update(target=0.3), "target is 0.3, not 0.249"),
+    (lambda e: e["conditions"].update(speed=2.0), "conditions is"),
+    (lambda e: e.update(profile="lammps-20250722u4"), "profile is 'lammps-20250722u4'"),
+    (lambda e: e["state"].update(templates="0" * 64), "made from other inputs"),
+    (lambda e: e.update(measured=0.158), "misses the target by more than"),
+])
+def test_an_edited_or_foreign_entry_is_calibrated_again(engine, capsys, edit, words):
+    stored, key = _cached(engine)
+    edit(stored[key])
+    cache_file().write_text(json.dumps(stored, allow_nan=True))
+    calls = engine.calls
+    r = cal.calibrate(PROFILE, "pp", CONTACT, COND)
+    assert engine.calls > calls and r["measured"] == pytest.approx(0.249, abs=cal.TOLERANCE)
+    err = capsys.readouterr().err
+    assert f"entry {key} (pp) not used" in err and words in err, err
+    assert cal.entry_problem(json.loads(cache_file().read_text())[key], PROFILE, "pp",
+                             CONTACT, COND) is None
+
+
+def test_an_entry_written_before_checksums_is_served_when_it_matches(engine, capsys):
+    stored, key = _cached(engine)
+    legacy = {k: v for k, v in stored[key].items() if k not in ("checksum", "state")}
+    cache_file().write_text(json.dumps({key: legacy}))
+    calls = engine.calls
+    assert cal.calibrate(PROFILE, "pp", CONTACT, COND)["input"] == legacy["input"]
+    assert engine.calls == calls and capsys.readouterr().err == ""
+
+
+@pytest.mark.parametrize("data", [b"{not json", b"[1, 2]", b"\xff\xfe{}", b""])
+def test_a_damaged_cache_file_is_kept_aside_and_calibrated_again(engine, capsys, data):
+    cache_file().parent.mkdir(parents=True, exist_ok=True)
+    cache_file().write_bytes(data)
+    r = cal.calibrate(PROFILE, "pp", CONTACT, COND)
+    assert r["measured"] == pytest.approx(0.249, abs=cal.TOLERANCE)
+    assert "is damaged" in capsys.readouterr().err
+    aside = cache_file().with_name("calibration.json.damaged")
+    assert aside.read_bytes() == data
+    assert list(json.loads(cache_file().read_text())) == [cal._key(PROFILE, "pp", CONTACT,
+                                                                   COND)]
+
+
+def _calibrate_target(target):
+    cal.calibrate(PROFILE, "pp", replace(CONTACT, restitution=target), COND)
+
+
+def test_writers_at_once_lose_no_entry(engine):
+    # Processes forked with the same rebound law calibrate six targets at the same time;
+    # each merges its entry into the file under the lock, so all six are there.
+    import multiprocessing
+    targets = [0.20, 0.22, 0.24, 0.26, 0.28, 0.30]
+    with multiprocessing.get_context("fork").Pool(6) as pool:
+        pool.map(_calibrate_target, targets)
+    stored = json.loads(cache_file().read_text())
+    assert sorted(e["target"] for e in stored.values()) == targets
+    assert not list(cache_file().parent.glob(".*.tmp"))
