@@ -160,3 +160,32 @@ def test_set_values_are_typed_as_in_a_scene_file():
     assert ring.bars == 12 and type(ring.bars) is int
     assert type(_scene("jring", _settings(("scene.spread_directions=8",))["scene"])
                 .slump.spread_directions) is int
+
+
+def markdown_table() -> str:
+    """The table of docs/reliability.md: every case above with its exit code and message,
+    as `dem-run slump` prints them here (`python tests/unit/test_bad_input.py`)."""
+    import contextlib
+    import io
+    import tempfile
+    rows = ["| input | arguments | exit | message |", "|---|---|---|---|"]
+    with tempfile.TemporaryDirectory() as scratch, pytest.MonkeyPatch.context() as m:
+        m.setattr(shutil, "which", lambda *a, **k: None)
+        m.setenv("DEM_ORCH_LMP", "/nonexistent/lmp-should-not-run")
+        for name, spec, _ in CASES_TABLE:
+            args = _args(spec, Path(scratch))
+            err, code = io.StringIO(), 0
+            with contextlib.redirect_stderr(err):
+                try:
+                    main(args)
+                except SystemExit as exc:
+                    code = exc.code
+            shown = " ".join(a if "\n" not in a else repr(a) for a in args[1:])
+            message = err.getvalue().strip().replace(scratch, "<tmp>").replace("|", "\\|")
+            rows.append(f"| {name} | `{shown.replace(scratch, '<tmp>')}` | {code} | "
+                        f"{message} |")
+    return "\n".join(rows)
+
+
+if __name__ == "__main__":
+    print(markdown_table())
