@@ -252,6 +252,16 @@ def vfunnel(scene, **options):
 
 
 @cli.command()
+@scene_option("ubox")
+@run_options
+def ubox(scene, **options):
+    """Run the U-box test for one mix and print the filling height Bh, the levels H1 and H2
+    and H1 − H2, and any blockage. The full U-box has presets of its own (its bars refuse
+    the slump's coarse grains; see `dem-run list`)."""
+    _run(scene, **options)
+
+
+@cli.command()
 @click.option("--mix", required=True, help="mix name, e.g. B1")
 @fidelity_options
 @scene_option("slump")

@@ -53,7 +53,8 @@ import numpy as np
 
 from .errors import InputError
 from .paths import MESHES
-from .shapes import Bars, Frustum, Gate, Plate, RectTube, Shape, VFunnel, frustum_lateral_area
+from .shapes import (Bars, Frustum, Gate, Panel, Plate, RectTube, Shape, UBox, VFunnel,
+                     frustum_lateral_area)
 
 __all__ = ["AREA_TOLERANCE", "BAR_AREA_SHARE", "BAR_MIN_ANGLE", "BBOX_TOLERANCE", "Bars",
            "DEGENERATE_TOLERANCE", "EXACT", "FLAT_SHAPES", "Frustum", "Gate", "MAX_EXTENT",
@@ -61,7 +62,8 @@ __all__ = ["AREA_TOLERANCE", "BAR_AREA_SHARE", "BAR_MIN_ANGLE", "BBOX_TOLERANCE"
            "VFunnel", "bar_apothem", "bar_rows", "bar_sides",
            "bar_triangles", "check_stl", "default_cache", "element_size",
            "frustum_lateral_area", "max_mesh_size", "mesh_bars", "mesh_frustum", "mesh_gate",
-           "mesh_plate", "mesh_shape", "mesh_tube", "mesh_vfunnel", "polygon_sides",
+           "mesh_panel", "mesh_plate", "mesh_shape", "mesh_tube", "mesh_ubox", "mesh_vfunnel",
+           "polygon_sides",
            "wall_meshes", "write_stl"]
 
 #: Part of every cache key: bump it whenever a change here changes the triangles written.
@@ -93,7 +95,7 @@ BAR_AREA_SHARE = 0.5
 #: (3.0 mm by 100 mm) have 1.7°, so one row up the side does.
 BAR_MIN_ANGLE = 1.0
 #: Walls with flat faces only, meshed exactly by their polygons (see "Flat walls" above).
-FLAT_SHAPES = (VFunnel, RectTube, Gate)
+FLAT_SHAPES = (VFunnel, RectTube, Gate, Panel, UBox)
 #: The element size a flat wall's cache file is named with: no element size, the polygons'
 #: own edges.
 EXACT = 0.0
@@ -359,6 +361,57 @@ def mesh_gate(shape: Gate) -> tuple[np.ndarray, np.ndarray]:
     return points, _orient(points, triangles, np.array([0.0, 0.0, 1.0]))
 
 
+def _rectangles(quads: list[tuple[tuple, tuple, tuple, tuple]],
+                normals: list[tuple[float, float, float]]) -> tuple[np.ndarray, np.ndarray]:
+    """Points and triangles (two a rectangle, given by its four corners in order, m), each
+    rectangle's triangles facing along its normal."""
+    points = np.array([c for q in quads for c in q], dtype=float)
+    triangles, towards = [], []
+    for k, n in enumerate(normals):
+        a = 4 * k
+        triangles += [(a, a + 1, a + 2), (a, a + 2, a + 3)]
+        towards += [n, n]
+    triangles = np.array(triangles)
+    return points, _orient(points, triangles, np.array(towards, dtype=float))
+
+
+def _x_face(x, y0, y1, z0, z1):
+    return ((x, y0, z0), (x, y1, z0), (x, y1, z1), (x, y0, z1))
+
+
+def _y_face(y, x0, x1, z0, z1):
+    return ((x0, y, z0), (x1, y, z0), (x1, y, z1), (x0, y, z1))
+
+
+def _z_face(z, x0, x1, y0, y1):
+    return ((x0, y0, z), (x1, y0, z), (x1, y1, z), (x0, y1, z))
+
+
+def mesh_panel(shape: Panel) -> tuple[np.ndarray, np.ndarray]:
+    """Points and triangles of the panel's two large faces (normals ±x, outward): for the
+    pictures (no engine takes this mesh)."""
+    (x0, y0, z0), (x1, y1, z1) = shape.lo, shape.hi
+    _check_flat(shape, {"thickness": x1 - x0, "width": y1 - y0, "height": z1 - z0})
+    return _rectangles([_x_face(x0, y0, y1, z0, z1), _x_face(x1, y0, y1, z0, z1)],
+                       [(-1.0, 0.0, 0.0), (1.0, 0.0, 0.0)])
+
+
+def mesh_ubox(shape: UBox) -> tuple[np.ndarray, np.ndarray]:
+    """Points and triangles of the U-box's inner faces (floor, outer walls, the partition's
+    faces and bottom), normals towards the grains: for the pictures (no engine takes this
+    mesh)."""
+    _check_flat(shape, {"chamber_width": shape.chamber_width, "depth": shape.depth,
+                        "partition": shape.partition, "height": shape.z1 - shape.z0})
+    xo, d, h = shape.half_width, shape.depth / 2, shape.partition / 2
+    z0, z1, zp = shape.z0, shape.z1, shape.z0 + shape.opening
+    quads = [_z_face(z0, -xo, xo, -d, d), _x_face(-xo, -d, d, z0, z1), _x_face(xo, -d, d, z0, z1),
+             _y_face(-d, -xo, xo, z0, z1), _y_face(d, -xo, xo, z0, z1),
+             _x_face(-h, -d, d, zp, z1), _x_face(h, -d, d, zp, z1), _z_face(zp, -h, h, -d, d)]
+    normals = [(0, 0, 1), (1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (-1, 0, 0), (1, 0, 0),
+               (0, 0, -1)]
+    return _rectangles(quads, normals)
+
+
 def _orient(points: np.ndarray, triangles: np.ndarray, towards: np.ndarray) -> np.ndarray:
     """Triangles reordered so that each normal points along ``towards`` (one vector or one per
     triangle)."""
@@ -384,8 +437,12 @@ def _generate(shape: Shape, size: float) -> tuple[np.ndarray, np.ndarray]:
         return mesh_tube(shape)
     if isinstance(shape, Gate):
         return mesh_gate(shape)
+    if isinstance(shape, Panel):
+        return mesh_panel(shape)
+    if isinstance(shape, UBox):
+        return mesh_ubox(shape)
     raise InputError(f"cannot mesh {shape!r}: not a wall shape (Plate, Frustum, Bars, "
-                     "VFunnel, RectTube or Gate)")
+                     "VFunnel, RectTube, Gate, Panel or UBox)")
 
 
 def write_stl(points: np.ndarray, triangles: np.ndarray, path: Path) -> Path:

@@ -441,9 +441,11 @@ def write_pictures(case: Case, directory: Path, vtk: bool = False,
         when = case.scene.snapshot_time(pd.read_csv(directory / "curve.csv"))
         shown = frames[-1] if when is None else min(
             frames, key=lambda f: abs((f.step - step0) * model.dt - when))
+        t_shown = (shown.step - step0) * model.dt
         tmp = directory / f".snapshot.{os.getpid()}.png"
         try:
-            snapshot_png(shown, tmp, walls=[w.shape for w in walls],
+            snapshot_png(shown, tmp, walls=[_shape_at(w, t_shown, stages, step0, model.dt)
+                                            for w in walls],
                          removed=[w.shape for w in gone],
                          title=f"{case.mix.name}, {case.scene.name}, {case.fidelity.name}: "
                          f"{case.profile.engine} {case.profile.version}, "
@@ -467,6 +469,16 @@ def write_pictures(case: Case, directory: Path, vtk: bool = False,
             tmp.rename(pvd.parent)
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _shape_at(wall, t: float, stages: dict, step0: int, dt: float):
+    """A wall's shape where it stands at time ``t`` (s from t = 0): moved by its motion when
+    the shape can say where it is (``moved``), else as placed."""
+    if wall.motion is None or not hasattr(wall.shape, "moved") \
+            or wall.motion.stage not in stages:
+        return wall.shape
+    start = (stages[wall.motion.stage]["start"] - step0) * dt
+    return wall.shape.moved(motion_offset(wall.motion, start)(t))
 
 
 def _run_with_progress(case: Case, deck, deck_path: Path, log: str, progress: bool,

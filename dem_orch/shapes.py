@@ -294,4 +294,95 @@ class Gate:
         return (Slab(*centred_box(self.width, self.depth, self.z - self.thickness, self.z)),)
 
 
-Shape = Plate | Frustum | Bars | VFunnel | RectTube | Gate
+@dataclass(frozen=True)
+class Panel:
+    """A rectangular steel plate, the box ``lo``–``hi`` (m): the U-box's gate, standing in
+    the partition's plane; grains stay outside it."""
+
+    lo: tuple[float, float, float]
+    hi: tuple[float, float, float]
+
+    kind = "panel"
+
+    @property
+    def area(self) -> float:
+        """Its two large faces (normal ±x), m²: the ones grains meet."""
+        return 2 * (self.hi[1] - self.lo[1]) * (self.hi[2] - self.lo[2])
+
+    @property
+    def bbox(self) -> Box:
+        return self.lo, self.hi
+
+    @property
+    def z1(self) -> float:
+        return self.hi[2]
+
+    @property
+    def min_radius(self) -> float:
+        return math.inf
+
+    @property
+    def solids(self) -> tuple[Slab, ...]:
+        return (Slab(self.lo, self.hi),)
+
+    def moved(self, dz: float) -> "Panel":
+        """The panel ``dz`` (m) higher."""
+        return Panel((*self.lo[:2], self.lo[2] + dz), (*self.hi[:2], self.hi[2] + dz))
+
+
+@dataclass(frozen=True)
+class UBox:
+    """The inside of a U-box: two chambers ``chamber_width`` (x) by ``depth`` (y) either side
+    of a partition ``partition`` thick centred on x = 0, on a floor at ``z0``, with walls up
+    to ``z1`` (m); the partition's bottom ``opening`` is open. ``thickness`` (m) of steel
+    behind the floor and the outer walls. Lengths m."""
+
+    chamber_width: float
+    depth: float
+    z1: float
+    partition: float
+    opening: float
+    z0: float
+    thickness: float
+
+    kind = "ubox"
+
+    @property
+    def half_width(self) -> float:
+        """Half the inner width (m): from x = 0 to an outer wall's inner face."""
+        return self.partition / 2 + self.chamber_width
+
+    @property
+    def area(self) -> float:
+        """The inner faces, m²: floor, four outer walls, the partition's two faces and its
+        bottom."""
+        xo, d, h = self.half_width, self.depth, self.z1 - self.z0
+        above = h - self.opening
+        return 2 * xo * d + 2 * d * h + 2 * 2 * xo * h + 2 * d * above + self.partition * d
+
+    @property
+    def bbox(self) -> Box:
+        xo, d = self.half_width, self.depth / 2
+        return (-xo, -d, self.z0), (xo, d, self.z1)
+
+    @property
+    def min_radius(self) -> float:
+        return math.inf
+
+    @property
+    def solids(self) -> tuple[Slab, ...]:
+        """Floor, left and right walls spanning the full depth and thickness, front and back
+        between them, the partition above the opening: solids meet only inside the steel or
+        in concave corners, and the partition's bottom edge, the one convex edge grains
+        pass, belongs to one solid."""
+        t, xo, d = self.thickness, self.half_width, self.depth / 2
+        z0, z1, h = self.z0, self.z1, self.partition / 2
+        return (Slab((-xo - t, -d - t, z0 - t), (xo + t, d + t, z0)),
+                Slab((-xo - t, -d - t, z0), (-xo, d + t, z1)),
+                Slab((xo, -d - t, z0), (xo + t, d + t, z1)),
+                Slab((-xo, d, z0), (xo, d + t, z1)),
+                Slab((-xo, -d - t, z0), (xo, -d, z1)),
+                Slab((-h, -d, z0 + self.opening), (h, d, z1)))
+
+
+Shape = Plate | Frustum | Bars | VFunnel | RectTube | Gate | Panel | UBox

@@ -226,7 +226,35 @@ def _draw_gate(top_ax, side_ax, gate, removed: bool = False) -> None:
                          fontsize=7, color=REMOVED_STYLE["ec"])
 
 
+def _draw_ubox(top_ax, side_ax, box, removed: bool = False) -> None:
+    """The U-box's inner outline (floor, outer walls, the partition above its opening) from
+    the side and from above."""
+    from matplotlib.patches import Polygon, Rectangle
+    xo, d, h = box.half_width, box.depth / 2, box.partition / 2
+    zp = box.z0 + box.opening
+    side_ax.add_patch(Polygon([(-xo, box.z1), (-xo, box.z0), (xo, box.z0), (xo, box.z1)],
+                              closed=False, fill=False, ec="0.25", lw=1.0, zorder=3))
+    side_ax.add_patch(Rectangle((-h, zp), 2 * h, box.z1 - zp, fc="0.75", ec="0.25", lw=0.8,
+                                zorder=3))
+    top_ax.add_patch(Rectangle((-xo, -d), 2 * xo, 2 * d, fill=False, ec="0.25", lw=1.0,
+                               zorder=3))
+    top_ax.add_patch(Rectangle((-h, -d), 2 * h, 2 * d, fill=False, ec="0.25", lw=0.6, ls=":",
+                               zorder=3))
+
+
+def _draw_panel(top_ax, side_ax, panel, removed: bool = False) -> None:
+    """A plate (the U-box's gate) where it stands in the frame drawn, from the side and from
+    above."""
+    from matplotlib.patches import Rectangle
+    style = REMOVED_STYLE if removed else {"ec": "tab:red", "lw": 1.0}
+    (x0, y0, z0), (x1, y1, z1) = panel.lo, panel.hi
+    side_ax.add_patch(Rectangle((x0, z0), x1 - x0, z1 - z0, fill=False, zorder=4, **style))
+    top_ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, zorder=4, **style))
+
+
 DRAWN["bars"] = _draw_bars
+DRAWN["ubox"] = _draw_ubox
+DRAWN["panel"] = _draw_panel
 DRAWN["vfunnel"] = _draw_vfunnel
 DRAWN["gate"] = _draw_gate
 

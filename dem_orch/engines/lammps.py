@@ -114,9 +114,10 @@ class LammpsTemplate(EngineTemplate):
     engine = "lammps"
     LOG = LOG
     alternative = "liggghts"
-    SHAPES = frozenset({"plate", "frustum", "bars", "vfunnel", "tube", "gate"})
+    SHAPES = frozenset({"plate", "frustum", "bars", "vfunnel", "tube", "gate", "panel",
+                        "ubox"})
     # Regions move with `move`; the plate is a wall fix's plane, which stands.
-    MOVING_SHAPES = frozenset({"frustum", "bars"})
+    MOVING_SHAPES = frozenset({"frustum", "bars", "panel"})
 
     def contacts(self, model, damping_input=None):
         c = model.case
