@@ -97,3 +97,47 @@ def test_in_run_checks_catch_what_the_preflight_would_have_refused(
           f"{1e3 * m['slump_flow']:.0f} mm, max overlap {m['max_overlap_fraction']:.1%}")
     assert lammps_profile.capabilities.damping != "tsuji", "tsuji at dt = T_R was not caught"
     _stable(m)
+
+
+#: The other scenes at the extremes their own hazards sharpen (the gate's removal or lift is
+#: an impulse, grains leave the V-funnel's outlet fast, the U-box's column is tall): the
+#: pre-flight refusals, and a run without cohesion, whose grains move fastest. On the first
+#: build found, at the small scenes.
+OTHER_SCENES = [
+    (scene, name, fid, mix, expected)
+    for scene in ("vfunnel_small", "ubox_small")
+    for name, fid, mix, expected in (
+        ("dt 1.0 T_R", {"dt_fraction": 1.0}, {}, "use --dt-fraction"),
+        ("G 1e6", {"shear_modulus": 1e6}, {}, "use --shear-modulus"),
+        ("gamma 0", {}, {"gamma": 0.0}, "stable"))
+]
+
+
+@pytest.mark.parametrize("scene, name, fid, mix, expected", OTHER_SCENES,
+                         ids=[f"{s} {n}" for s, n, *_ in OTHER_SCENES])
+def test_other_scenes_at_the_extremes(scene, name, fid, mix, expected, make_case, tmp_path):
+    from dataclasses import replace
+
+    from dem_orch.engines.profiles import find_engines, probe
+    builds = find_engines("lammps")
+    if not builds:
+        pytest.skip("no LAMMPS executable found")
+    case = make_case(probe("lammps", builds[0]), scene=scene, **fid)
+    if mix:
+        case = replace(case, mix=case.mix.replace(**mix))
+    try:
+        m = run_case(case, tmp_path, progress=False)
+    except DemOrchError as exc:
+        assert expected != "stable", str(exc)
+        assert expected in str(exc) and "\n" not in str(exc)
+        assert not list(tmp_path.glob("*/log.lammps")), "refused after the engine started"
+        return
+    assert expected == "stable", f"expected an error with {expected!r}"
+    print(f"\n{scene} {name}: stable, max overlap {m['max_overlap_fraction']:.1%}, engine "
+          f"{m['engine_time']:.1f} s")
+    assert m["max_overlap_fraction"] <= stability.MAX_OVERLAP_FRACTION
+    # The V-funnel deletes the grains that have left its outlet: none may be lost elsewhere.
+    if scene.startswith("vfunnel"):
+        assert m["discharged_final"] > 0.99
+    else:
+        assert m["lost_grains"] == 0
