@@ -123,6 +123,7 @@ class UBoxScene(Scene):
     check_interval: float
     cell_diameters: float
     blockage_share: float
+    curve_times: tuple[float, ...]
     min_gap_ratio: float
     calibration_speed: float
     checkpoint_interval: float
@@ -141,15 +142,27 @@ class UBoxScene(Scene):
         MetricSpec("fill_packing", "fill solid fraction", "%", 100.0, compare="none",
                    digits=1),
     )
-    curve: ClassVar[CurveSpec] = CurveSpec("h2", "receiving-chamber level H2", "mm", 1e3,
-                                           times=(1.0, 2.0, 4.0))
+
+    @property
+    def curve(self) -> CurveSpec:
+        """H2 against time, sampled by the regression at the scene's ``curve_times``: the
+        small box levels out in about a second, the standard one in several."""
+        return CurveSpec("h2", "receiving-chamber level H2", "mm", 1e3,
+                         times=self.curve_times)
 
     def __post_init__(self) -> None:
         bad = partial(out_of_range, self)
         if self.standard not in STANDARDS:
             raise bad("standard", " or ".join(f'"{k}"' for k in STANDARDS))
         require_positive(self, [f.name for f in fields(self)
-                                if f.name not in ("name", "standard", "bar_count")])
+                                if f.name not in ("name", "standard", "bar_count",
+                                                  "curve_times")])
+        times = self.curve_times
+        if not (isinstance(times, tuple) and times
+                and all(isinstance(t, (int, float)) and not isinstance(t, bool)
+                        and math.isfinite(t) and t > 0 for t in times)
+                and list(times) == sorted(set(times))):
+            raise bad("curve_times", "a list of increasing positive times, s")
         if type(self.bar_count) is not int or self.bar_count < 0:
             raise bad("bar_count", "a whole number >= 0")
         if self.opening_height >= self.height:
@@ -367,6 +380,8 @@ class UBoxScene(Scene):
         for k in BAR_FIELDS:
             bars[k] = overrides.pop(k, bars[k])
         level = overrides.pop("fill_level", level if level is not None else values["height"])
+        times = values["curve_times"]
+        values["curve_times"] = tuple(times) if isinstance(times, list) else times
         return cls(name=name, standard=standard, fill_level=level, **bars, **values)
 
 
@@ -381,7 +396,8 @@ SECTIONS = {
                 "max_time": "fill_max_time", "settle_after_strike": "settle_after_strike"},
     "flow": {"min_time": "flow_min_time", "max_time": "flow_max_time",
              "rest_speed": "rest_speed", "check_interval": "check_interval"},
-    "metrics": {"cell_diameters": "cell_diameters", "blockage_share": "blockage_share"},
+    "metrics": {"cell_diameters": "cell_diameters", "blockage_share": "blockage_share",
+                "curve_times": "curve_times"},
     "calibration": {"impact_speed": "calibration_speed"},
     "output": {"checkpoint_interval": "checkpoint_interval"},
 }

@@ -231,3 +231,12 @@ def test_the_analysis_reports_bh_the_difference_and_a_blockage():
     assert out["passed_share"] == pytest.approx(0.5) and out["blockage"] is None
     _, held = a.run([(0.0, frame(0.68, 0.0, n2=False)), (1.0, frame(0.68, 0.0, n2=False))])
     assert held["passed_share"] == 0.0 and held["blockage"] == pytest.approx(held["fill_mass"])
+
+
+def test_the_curve_is_sampled_at_the_scenes_own_times():
+    assert load_scene("ubox").curve.times == (1.0, 2.0, 4.0)
+    small = load_scene("ubox_small").curve
+    assert small.times == (0.25, 0.5, 1.0) and small.point_name(0.25) == "h2_at_0.25s"
+    for bad in ((), (1.0, 0.5), (0.0,), ("1",)):
+        with pytest.raises(InputError, match="curve_times"):
+            load_scene("ubox", curve_times=bad)
