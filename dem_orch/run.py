@@ -449,7 +449,7 @@ def write_pictures(case: Case, directory: Path, vtk: bool = False,
                          removed=[w.shape for w in gone],
                          title=f"{case.mix.name}, {case.scene.name}, {case.fidelity.name}: "
                          f"{case.profile.engine} {case.profile.version}, "
-                         f"{(shown.step - step0) * model.dt:.2f} s after the "
+                         f"{t_shown:.2f} s after the "
                          f"{plan.t0_stage} started")
             tmp.replace(snapshot)
         finally:

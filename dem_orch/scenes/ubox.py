@@ -349,9 +349,6 @@ class UBoxScene(Scene):
                             fill_volume=self.chamber_width * self.depth * self.fill_level,
                             blockage_share=self.blockage_share)
 
-    def snapshot_time(self, curve: pd.DataFrame) -> float | None:
-        return None
-
     def as_dict(self) -> dict:
         return {"kind": self.kind} | asdict(self)
 
