@@ -61,6 +61,18 @@ def case(engine, scene):
                 profile=profile(engine), glass=m["glass"], steel=m["steel"], psd=load_psd())
 
 
+def _kinds(scene):
+    """The wall shapes of a scene at the default preset (no grains placed)."""
+    s = load_scene(scene)
+    return {w.shape.kind for w in s.walls(load_psd().scaled(admitted(s).size_scale))}
+
+
+#: the engine–scene pairs an engine runs, and those it refuses by design (a wall shape it
+#: has no vocabulary for: LIGGGHTS has no U-box meshes)
+PAIRS = [(e, s) for e in ENGINES for s in SCENES if _kinds(s) <= template(e).SHAPES]
+REFUSED = [(e, s) for e in ENGINES for s in SCENES if (e, s) not in PAIRS]
+
+
 @lru_cache(maxsize=None)
 def _plan(scene):
     # Plans are engine-neutral (an engine only receives one): each scene's grains are placed
@@ -87,8 +99,7 @@ class Rendered:
 _DECKS: dict = {}
 
 
-@pytest.fixture(params=[(e, s) for e in ENGINES for s in SCENES],
-                ids=lambda p: f"{p[0]}-{p[1]}")
+@pytest.fixture(params=PAIRS, ids=lambda p: f"{p[0]}-{p[1]}")
 def rendered(request, mesh_cache):
     if request.param not in _DECKS:
         engine, scene = request.param
@@ -294,8 +305,21 @@ class Sphere:
         return (-r, -r, -r), (r, r, r)
 
 
-@pytest.mark.parametrize("scene", SCENES)
-@pytest.mark.parametrize("engine", ENGINES)
+def test_every_scene_runs_on_some_engine_and_every_engine_runs_most():
+    assert {s for _, s in PAIRS} == set(SCENES)
+    assert {s for e, s in REFUSED} <= {"ubox", "ubox_small"}
+
+
+@pytest.mark.parametrize("engine, scene", REFUSED, ids=[f"{e}-{s}" for e, s in REFUSED])
+def test_a_scene_an_engine_has_no_walls_for_is_refused_naming_the_other(engine, scene):
+    with pytest.raises(EngineNotFound) as err:
+        template(engine).supports(_plan(scene), profile(engine))
+    message = str(err.value)
+    assert "has no" in message and f"--engine {OTHER[engine]}" in message
+    assert "\n" not in message
+
+
+@pytest.mark.parametrize("engine, scene", PAIRS, ids=[f"{e}-{s}" for e, s in PAIRS])
 def test_a_wall_shape_outside_the_template_is_refused_naming_the_other_engine(engine, scene):
     tpl = template(engine)
     assert Sphere.kind not in tpl.SHAPES
