@@ -19,6 +19,17 @@ CLI = [sys.executable, "-m", "dem_orch.cli", "slump", "--mix", "B1", "--scene", 
        "--fidelity", "test"]
 
 
+def _error(stderr: str) -> str:
+    """The one error line of a failed call. Notices may come before it (a calibration that
+    misses its target by less than half a JKR step says so), each one line of its own; no
+    traceback, no second error."""
+    lines = stderr.strip().splitlines()
+    errors = [x for x in lines if x.startswith("dem-run: error: ")]
+    assert len(errors) == 1 and lines[-1] == errors[0], stderr
+    assert all(x.startswith("dem-run: ") for x in lines), stderr
+    return errors[0]
+
+
 def _as_from_a_terminal():
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
@@ -76,7 +87,7 @@ def test_a_stopped_engine_is_stopped_by_the_watchdog_and_resumed(tmp_path):
     t0 = time.time()
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 4 and time.time() - t0 < 60
-    (line,) = err.strip().splitlines()
+    line = _error(err)
     assert "stalled: no output for 5 s" in line and "DEM_ORCH_STALL_TIMEOUT" in line
     with pytest.raises(ProcessLookupError):
         os.kill(int(engine[0]), 0)
@@ -118,7 +129,7 @@ def test_a_full_disk_gives_one_line(tmp_path):
     cli = " ".join(CLI + ["--out", str(mount)])
     done = _in_tmpfs(mount, "size=320k", f"{cli}; echo exit $?")
     assert done.stdout.strip().splitlines()[-1] == "exit 2", done.stderr
-    (line,) = done.stderr.strip().splitlines()
+    line = _error(done.stderr)
     assert line.startswith("dem-run: error: cannot write to ") and "No space left" in line
     assert "Traceback" not in done.stderr
 
@@ -139,7 +150,7 @@ def test_a_full_disk_during_force_keeps_the_finished_result(tmp_path):
                      f"{sums} > {tmp_path}/after", f"{cli} > {tmp_path}/plain")
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "rc").read_text().strip() == "2"
-    (line,) = (tmp_path / "force.err").read_text().strip().splitlines()
+    line = _error((tmp_path / "force.err").read_text())
     assert "No space left on device" in line and "free space" in line
     assert "metrics.json" in (tmp_path / "before").read_text()
     assert (tmp_path / "before").read_text() == (tmp_path / "after").read_text()
@@ -153,6 +164,6 @@ def test_a_read_only_out_gives_one_line(tmp_path):
     cli = " ".join(CLI + ["--out", str(mount / "runs")])
     done = _in_tmpfs(mount, "ro,size=1m", f"{cli}; echo exit $?")
     assert done.stdout.strip().splitlines()[-1] == "exit 2", done.stderr
-    (line,) = done.stderr.strip().splitlines()
+    line = _error(done.stderr)
     assert line == (f"dem-run: error: cannot write to {mount}: Read-only file system; make it "
                     "writable or pick another --out")
