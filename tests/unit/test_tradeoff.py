@@ -36,3 +36,26 @@ def test_curve_deviation_is_the_largest_gap_over_the_common_times():
     late = pd.DataFrame({"t": [0.0, 1.0, 1.5], "slump_flow": [0.2, 0.3, 0.4]})
     # At t = 1 the gap is 0.1 m; beyond 1.5 s the coarse run has no data and is not compared.
     assert tr.curve_deviation(late, ref, "slump_flow") == pytest.approx(0.1, abs=1e-3)
+
+
+@pytest.mark.parametrize("value, shown", [("1.3,x", "'1.3,x'"), ("nan", "'nan'"),
+                                          ("-1", "'-1'"), ("inf", "'inf'")])
+def test_bad_ladder_options_are_refused_in_one_line(value, shown, capsys):
+    from dem_orch.cli import main
+    with pytest.raises(SystemExit) as exit_:
+        main(["tradeoff", "--scene", "vfunnel", "--sizes", value])
+    assert exit_.value.code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line == (f"dem-run: error: --sizes {shown}: expected comma-separated positive "
+                    "numbers, e.g. 1.3,1.15 (or '' for none)")
+
+
+def test_the_ladder_options_choose_the_rungs():
+    from dem_orch.cli import _floats
+    param = type("P", (), {"name": "dt_fractions"})()
+    assert _floats(None, param, "0.15, 0.05") == (0.15, 0.05)
+    assert _floats(None, param, "") == ()
+    assert _floats(None, param, None) is None
+    base, ref = load_preset("default", "vfunnel"), load_preset("accurate", "vfunnel")
+    rungs = tr.ladder(base, ref, sizes=(), moduli=(), dt_fractions=(0.15,))
+    assert [r.fidelity.name for r in rungs] == ["default", "dt0.15", "accurate"]
