@@ -334,3 +334,14 @@ def require_positive(scene, names) -> None:
         if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
                 and v > 0):
             raise out_of_range(scene, name, "a positive number")
+
+
+def require_times(scene, name: str) -> None:
+    """Refuse (``out_of_range``) a parameter that is not a tuple of increasing positive
+    times (s)."""
+    times = getattr(scene, name)
+    if not (isinstance(times, tuple) and times
+            and all(isinstance(t, (int, float)) and not isinstance(t, bool)
+                    and math.isfinite(t) and t > 0 for t in times)
+            and list(times) == sorted(set(times))):
+        raise out_of_range(scene, name, "a list of increasing positive times, s")

@@ -62,7 +62,7 @@ from ..mixes import SizeDistribution
 from ..packing import SlotColumn, place
 from ..shapes import Bars, Panel, UBox
 from .base import (CurveSpec, End, FrameAnalysis, MetricSpec, Motion, Plan, Scene, Stage,
-                   StrikeOff, Wall, out_of_range, register, require_positive)
+                   StrikeOff, Wall, out_of_range, register, require_positive, require_times)
 from .slump import read_sections
 
 #: per-atom columns the U-box metrics read (and the VTK series needs); nothing else
@@ -157,12 +157,7 @@ class UBoxScene(Scene):
         require_positive(self, [f.name for f in fields(self)
                                 if f.name not in ("name", "standard", "bar_count",
                                                   "curve_times")])
-        times = self.curve_times
-        if not (isinstance(times, tuple) and times
-                and all(isinstance(t, (int, float)) and not isinstance(t, bool)
-                        and math.isfinite(t) and t > 0 for t in times)
-                and list(times) == sorted(set(times))):
-            raise bad("curve_times", "a list of increasing positive times, s")
+        require_times(self, "curve_times")
         if type(self.bar_count) is not int or self.bar_count < 0:
             raise bad("bar_count", "a whole number >= 0")
         if self.opening_height >= self.height:

@@ -88,7 +88,7 @@ from ..mixes import SizeDistribution
 from ..packing import SlotColumn, place
 from ..shapes import Gate, RectTube, VFunnel
 from .base import (CurveSpec, End, FrameAnalysis, MetricSpec, Plan, Scene, Stage, StrikeOff, Wall,
-                   out_of_range, register, require_positive)
+                   out_of_range, register, require_positive, require_times)
 from .slump import read_sections
 
 #: per-atom columns the V-funnel metrics read (and the VTK series needs); nothing else
@@ -150,6 +150,7 @@ class VFunnelScene(Scene):
     steady_low: float
     steady_high: float
     blockage_time: float
+    curve_times: tuple[float, ...]
     min_outlet_ratio: float
     calibration_speed: float
     checkpoint_interval: float
@@ -170,15 +171,21 @@ class VFunnelScene(Scene):
                    digits=1),
         MetricSpec("funnel_volume", "funnel volume", "L", 1e3, compare="none", digits=2),
     )
-    curve: ClassVar[CurveSpec] = CurveSpec("discharged", "discharged mass", "%", 100.0,
-                                           times=(1.0, 2.0, 4.0))
+
+    @property
+    def curve(self) -> CurveSpec:
+        """The discharged mass fraction against time, sampled by the regression at the
+        scene's ``curve_times``: the small funnel empties in a quarter of a second, the
+        standard one in a few seconds."""
+        return CurveSpec("discharged", "discharged mass", "%", 100.0, times=self.curve_times)
 
     def __post_init__(self) -> None:
         bad = partial(out_of_range, self)
         if self.standard not in STANDARDS:
             raise bad("standard", " or ".join(f'"{k}"' for k in STANDARDS))
         require_positive(self, [f.name for f in fields(self)
-                                if f.name not in ("name", "standard")])
+                                if f.name not in ("name", "standard", "curve_times")])
+        require_times(self, "curve_times")
         if self.top_width <= self.outlet_width:
             raise bad("top_width", f"> outlet_width ({self.outlet_width:g} m): the walls "
                       "must slope out from the outlet")
@@ -393,6 +400,8 @@ class VFunnelScene(Scene):
         values = read_sections(SECTIONS, data, where, overrides)
         for k in DIMENSIONS:
             dims[k] = overrides.pop(k, dims[k])
+        times = values["curve_times"]
+        values["curve_times"] = tuple(times) if isinstance(times, list) else times
         height = dims["outlet_height"] + dims["taper_height"]
         level = overrides.pop("fill_level", level if level is not None else height)
         return cls(name=name, standard=standard, fill_level=level, **dims, **values)
@@ -409,7 +418,7 @@ SECTIONS = {
     "metrics": {"empty_fraction": "empty_fraction", "clear_share": "clear_share",
                 "steady_low": "steady_low",
                 "steady_high": "steady_high", "blockage_time": "blockage_time",
-                "min_outlet_ratio": "min_outlet_ratio"},
+                "curve_times": "curve_times", "min_outlet_ratio": "min_outlet_ratio"},
     "calibration": {"impact_speed": "calibration_speed"},
     "output": {"checkpoint_interval": "checkpoint_interval"},
 }

@@ -629,3 +629,12 @@ def test_the_snapshot_shows_the_frame_when_half_the_mass_has_left():
     # A blockage that holds more than half: the final, retained state.
     assert scene.snapshot_time(curve.assign(discharged=curve["discharged"] / 3)) is None
     assert load_scene("slump").snapshot_time(curve) is None
+
+
+def test_the_curve_is_sampled_at_the_scenes_own_times():
+    # The small funnel empties in a quarter of a second: its points fall inside the flow.
+    assert load_scene("vfunnel_small").curve.times == (0.05, 0.1, 0.15)
+    assert load_scene("vfunnel").curve.point_name(0.5) == "discharged_at_0.5s"
+    for bad in ((), (2.0, 1.0), (-1.0,), (True,)):
+        with pytest.raises(InputError, match="curve_times"):
+            load_scene("vfunnel", curve_times=bad)
