@@ -272,6 +272,29 @@ SECTIONS = {
 }
 
 
+def read_standard(name: str, data: dict, where: str, overrides: dict, section: str,
+                  standards: dict) -> tuple[dict, str, dict, object]:
+    """The named standard of a scene TOML's [``section``] (``standard = "<key>"`` of
+    ``standards``) and its values, each replaced by the same key in the section and then in
+    ``overrides``; also [filling] ``level``, None if not given. Returns (a copy of ``data``
+    with those keys taken out, for ``read_sections``; the standard's key; its values; the
+    level). Consumed overrides are removed from ``overrides``."""
+    data = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
+    for s in (section, "filling"):
+        if not isinstance(data.get(s, {}), dict):
+            raise InputError(f"{where}: {s} must be a [section]")
+    table = data.get(section, {})
+    given = "standard" in overrides
+    standard = overrides.pop("standard", table.pop("standard", None))
+    if not isinstance(standard, str) or standard not in standards:
+        origin = f"scene {name}" if given else f"{where}: [{section}]"
+        raise InputError(f"{origin}: standard = {standard!r}; use "
+                         + " or ".join(f'"{k}"' for k in standards))
+    chosen = {k: overrides.pop(k, table.pop(k, v)) for k, v in standards[standard].items()}
+    level = data.get("filling", {}).pop("level", None)
+    return data, standard, chosen, level
+
+
 def read_sections(sections: dict, data: dict, where: str, overrides: dict) -> dict:
     """Field values from a scene TOML's ``data`` by ``sections`` (section → key → field),
     every key required, unknown sections and keys refused; ``overrides`` (field → value)

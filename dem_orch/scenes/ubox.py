@@ -63,7 +63,7 @@ from ..packing import SlotColumn, place
 from ..shapes import Bars, Panel, UBox
 from .base import (CurveSpec, End, FrameAnalysis, MetricSpec, Motion, Plan, Scene, Stage,
                    StrikeOff, Wall, out_of_range, register, require_positive, require_times)
-from .slump import read_sections
+from .slump import read_sections, read_standard
 
 #: per-atom columns the U-box metrics read (and the VTK series needs); nothing else
 DUMP_COLUMNS = ("x", "y", "z", "radius", "vz")
@@ -74,7 +74,6 @@ STANDARDS = {
     "jsce2": {"bar_count": 3, "bar_diameter": 0.013, "bar_pitch": 0.050},
     "efnarc": {"bar_count": 3, "bar_diameter": 0.013, "bar_pitch": 0.050},
 }
-BAR_FIELDS = tuple(STANDARDS["jsce1"])
 
 
 @register
@@ -355,22 +354,9 @@ class UBoxScene(Scene):
         """[bars] names the ``standard``; its three numbers may each be given to override
         it. [filling] ``level`` (the strike-off height) defaults to the chamber's height:
         filled full."""
-        data = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
-        for section in ("bars", "filling"):
-            if not isinstance(data.get(section, {}), dict):
-                raise InputError(f"{where}: {section} must be a [section]")
-        row = data.get("bars", {})
-        given = "standard" in overrides
-        standard = overrides.pop("standard", row.pop("standard", None))
-        if not isinstance(standard, str) or standard not in STANDARDS:
-            origin = f"scene {name}" if given else f"{where}: [bars]"
-            raise InputError(f"{origin}: standard = {standard!r}; use "
-                             + " or ".join(f'"{k}"' for k in STANDARDS))
-        bars = {k: row.pop(k, v) for k, v in STANDARDS[standard].items()}
-        level = data.get("filling", {}).pop("level", None)
+        data, standard, bars, level = read_standard(name, data, where, overrides, "bars",
+                                                    STANDARDS)
         values = read_sections(SECTIONS, data, where, overrides)
-        for k in BAR_FIELDS:
-            bars[k] = overrides.pop(k, bars[k])
         level = overrides.pop("fill_level", level if level is not None else values["height"])
         times = values["curve_times"]
         values["curve_times"] = tuple(times) if isinstance(times, list) else times

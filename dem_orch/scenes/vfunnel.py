@@ -89,7 +89,7 @@ from ..packing import SlotColumn, place
 from ..shapes import Gate, RectTube, VFunnel
 from .base import (CurveSpec, End, FrameAnalysis, MetricSpec, Plan, Scene, Stage, StrikeOff, Wall,
                    out_of_range, register, require_positive, require_times)
-from .slump import read_sections
+from .slump import read_sections, read_standard
 
 #: per-atom columns the V-funnel metrics read (and the VTK series needs); nothing else
 DUMP_COLUMNS = ("x", "y", "z", "radius", "vz")
@@ -102,7 +102,6 @@ STANDARDS = {
     "en": {"top_width": 0.515, "taper_height": 0.450, "outlet_width": 0.065,
            "outlet_height": 0.150, "depth": 0.075},
 }
-DIMENSIONS = tuple(STANDARDS["jsce"])
 
 
 @register
@@ -384,22 +383,9 @@ class VFunnelScene(Scene):
         """[geometry] names the ``standard``; its five dimensions may each be given to
         override it. [filling] ``level`` (the strike-off height) defaults to the funnel's
         height: filled full."""
-        data = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
-        for section in ("geometry", "filling"):
-            if not isinstance(data.get(section, {}), dict):
-                raise InputError(f"{where}: {section} must be a [section]")
-        geometry = data.get("geometry", {})
-        given = "standard" in overrides
-        standard = overrides.pop("standard", geometry.pop("standard", None))
-        if not isinstance(standard, str) or standard not in STANDARDS:
-            origin = f"scene {name}" if given else f"{where}: [geometry]"
-            raise InputError(f"{origin}: standard = {standard!r}; use "
-                             + " or ".join(f'"{k}"' for k in STANDARDS))
-        dims = {k: geometry.pop(k, v) for k, v in STANDARDS[standard].items()}
-        level = data.get("filling", {}).pop("level", None)
+        data, standard, dims, level = read_standard(name, data, where, overrides, "geometry",
+                                                    STANDARDS)
         values = read_sections(SECTIONS, data, where, overrides)
-        for k in DIMENSIONS:
-            dims[k] = overrides.pop(k, dims[k])
         times = values["curve_times"]
         values["curve_times"] = tuple(times) if isinstance(times, list) else times
         height = dims["outlet_height"] + dims["taper_height"]
