@@ -21,6 +21,16 @@ def lammps_profile(request):
     return probe("lammps", request.param)
 
 
+@pytest.fixture(scope="module")
+def first_lammps():
+    """The first LAMMPS build found (Debian's, the one the goldens belong to), for tests of
+    what does not differ between builds."""
+    builds = lammps_builds()
+    if not builds:
+        pytest.skip("no LAMMPS executable found")
+    return probe("lammps", builds[0])
+
+
 def _make_case(profile, mix="B1", scene="slump_small", preset="test", seed=1, **fidelity):
     materials = load_materials()
     fid = load_preset(preset)

@@ -6,23 +6,14 @@ import json
 
 import pytest
 
-from dem_orch.engines.profiles import find_engines, probe
 from dem_orch.run import calibration_changed, run_case
 
 pytestmark = pytest.mark.engine
 
 
-@pytest.fixture(scope="module")
-def profile():
-    builds = find_engines("lammps")
-    if not builds:
-        pytest.skip("no LAMMPS executable found")
-    return probe("lammps", builds[0])
-
-
-def test_a_result_run_with_other_damping_inputs_is_run_again(profile, make_case, tmp_path,
-                                                             capsys):
-    case = make_case(profile)
+def test_a_result_run_with_other_damping_inputs_is_run_again(first_lammps, make_case,
+                                                             tmp_path, capsys):
+    case = make_case(first_lammps)
     first = run_case(case, tmp_path, progress=False)
     directory = case.directory(tmp_path)
     assert calibration_changed(case, directory) is None

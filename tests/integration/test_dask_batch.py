@@ -13,7 +13,6 @@ import dask  # noqa: E402
 import psutil  # noqa: E402  (installed with distributed)
 
 from dem_orch.batch import DaskPool, run_batch  # noqa: E402
-from dem_orch.engines.profiles import find_engines, probe  # noqa: E402
 
 pytestmark = pytest.mark.engine("lammps")
 
@@ -22,12 +21,9 @@ VOLATILE = ("cached", "wall_time")
 
 
 @pytest.fixture(scope="module")
-def profile():
+def profile(first_lammps):
     # One build is enough: the executor, not the engine, is under test.
-    builds = find_engines("lammps")
-    if not builds:
-        pytest.skip("no LAMMPS executable found")
-    return probe("lammps", builds[0])
+    return first_lammps
 
 
 def _steady(metrics: dict) -> dict:

@@ -115,14 +115,11 @@ OTHER_SCENES = [
 
 @pytest.mark.parametrize("scene, name, fid, mix, expected", OTHER_SCENES,
                          ids=[f"{s} {n}" for s, n, *_ in OTHER_SCENES])
-def test_other_scenes_at_the_extremes(scene, name, fid, mix, expected, make_case, tmp_path):
+def test_other_scenes_at_the_extremes(scene, name, fid, mix, expected, make_case, tmp_path,
+                                      first_lammps):
     from dataclasses import replace
 
-    from dem_orch.engines.profiles import find_engines, probe
-    builds = find_engines("lammps")
-    if not builds:
-        pytest.skip("no LAMMPS executable found")
-    case = make_case(probe("lammps", builds[0]), scene=scene, **fid)
+    case = make_case(first_lammps, scene=scene, **fid)
     if mix:
         case = replace(case, mix=case.mix.replace(**mix))
     try:
