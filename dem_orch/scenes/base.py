@@ -345,3 +345,20 @@ def require_times(scene, name: str) -> None:
                     and math.isfinite(t) and t > 0 for t in times)
             and list(times) == sorted(set(times))):
         raise out_of_range(scene, name, "a list of increasing positive times, s")
+
+
+def require_fill(scene, container: str) -> None:
+    """Refuse (``out_of_range``) filling parameters no fill can meet: a loose placement
+    (``insert_packing``) denser than random placement reaches or than the settled fill
+    (``settled_packing``), an ``overfill`` that leaves ``container`` part empty before the
+    strike-off, a fill that may stop before it may start."""
+    if not scene.insert_packing < scene.settled_packing < 0.74:
+        raise out_of_range(scene, "settled_packing",
+                           "insert_packing < φ < 0.74 (sphere packing limit)")
+    if scene.insert_packing > 0.4:
+        raise out_of_range(scene, "insert_packing", "<= 0.4 (random placement jams above it)")
+    if scene.overfill < 1.0:
+        raise out_of_range(scene, "overfill",
+                           f">= 1 (the {container} must be full before the strike-off)")
+    if scene.fill_min_time >= scene.fill_max_time:
+        raise out_of_range(scene, "fill_min_time", f"< fill_max_time ({scene.fill_max_time})")

@@ -18,7 +18,7 @@ from ..mixes import SizeDistribution
 from ..packing import Column, place
 from ..shapes import Frustum, Plate
 from .base import (CurveSpec, End, FrameAnalysis, MetricSpec, Motion, Plan, Scene, Stage, StrikeOff,
-                   Wall, out_of_range, register, require_positive)
+                   Wall, out_of_range, register, require_fill, require_positive)
 
 #: per-atom columns the slump metrics read; nothing else is dumped.
 DUMP_COLUMNS = ("x", "y", "z", "radius", "vz")
@@ -84,14 +84,7 @@ class SlumpScene(Scene):
             raise bad("plate_size", f"> cone_bottom_diameter ({self.cone_bottom_diameter})")
         if self.funnel_top_diameter <= self.cone_top_diameter:
             raise bad("funnel_top_diameter", f"> cone_top_diameter ({self.cone_top_diameter})")
-        if not self.insert_packing < self.settled_packing < 0.74:
-            raise bad("settled_packing", "insert_packing < φ < 0.74 (sphere packing limit)")
-        if self.insert_packing > 0.4:
-            raise bad("insert_packing", "<= 0.4 (random placement jams above it)")
-        if self.overfill < 1.0:
-            raise bad("overfill", ">= 1 (the cone must be full before the strike-off)")
-        if self.fill_min_time >= self.fill_max_time:
-            raise bad("fill_min_time", f"< fill_max_time ({self.fill_max_time})")
+        require_fill(self, "cone")
         if self.rest_min_time >= self.rest_max_time:
             raise bad("rest_min_time", f"< rest_max_time ({self.rest_max_time})")
         if self.upward_speed >= 1.0:

@@ -62,7 +62,8 @@ from ..mixes import SizeDistribution
 from ..packing import SlotColumn, place
 from ..shapes import Bars, Panel, UBox
 from .base import (CurveSpec, End, FrameAnalysis, MetricSpec, Motion, Plan, Scene, Stage,
-                   StrikeOff, Wall, out_of_range, register, require_positive, require_times)
+                   StrikeOff, Wall, out_of_range, register, require_fill, require_positive,
+                   require_times)
 from .slump import read_sections, read_standard
 
 #: per-atom columns the U-box metrics read (and the VTK series needs); nothing else
@@ -178,14 +179,7 @@ class UBoxScene(Scene):
         if self.fill_level <= self.opening_height:
             raise bad("fill_level", f"> opening_height ({self.opening_height:g} m): the fill "
                       "must stand above the opening")
-        if not self.insert_packing < self.settled_packing < 0.74:
-            raise bad("settled_packing", "insert_packing < φ < 0.74 (sphere packing limit)")
-        if self.insert_packing > 0.4:
-            raise bad("insert_packing", "<= 0.4 (random placement jams above it)")
-        if self.overfill < 1.0:
-            raise bad("overfill", ">= 1 (the chamber must be full before the strike-off)")
-        if self.fill_min_time >= self.fill_max_time:
-            raise bad("fill_min_time", f"< fill_max_time ({self.fill_max_time})")
+        require_fill(self, "chamber")
         if self.flow_min_time >= self.flow_max_time:
             raise bad("flow_min_time", f"< flow_max_time ({self.flow_max_time})")
         if not self.blockage_share < 1.0:

@@ -88,7 +88,7 @@ from ..mixes import SizeDistribution
 from ..packing import SlotColumn, place
 from ..shapes import Gate, RectTube, VFunnel
 from .base import (CurveSpec, End, FrameAnalysis, MetricSpec, Plan, Scene, Stage, StrikeOff, Wall,
-                   out_of_range, register, require_positive, require_times)
+                   out_of_range, register, require_fill, require_positive, require_times)
 from .slump import read_sections, read_standard
 
 #: per-atom columns the V-funnel metrics read (and the VTK series needs); nothing else
@@ -200,14 +200,7 @@ class VFunnelScene(Scene):
             raise InputError(f"scene {self.name}: the funnel is {self.height:g} m high and "
                              f"cannot hold a fill to fill_level = {self.fill_level:g} m; use "
                              f"fill_level <= {self.height:g}")
-        if not self.insert_packing < self.settled_packing < 0.74:
-            raise bad("settled_packing", "insert_packing < φ < 0.74 (sphere packing limit)")
-        if self.insert_packing > 0.4:
-            raise bad("insert_packing", "<= 0.4 (random placement jams above it)")
-        if self.overfill < 1.0:
-            raise bad("overfill", ">= 1 (the funnel must be full before the strike-off)")
-        if self.fill_min_time >= self.fill_max_time:
-            raise bad("fill_min_time", f"< fill_max_time ({self.fill_max_time})")
+        require_fill(self, "funnel")
         if self.discharge_min_time >= self.discharge_max_time:
             raise bad("discharge_min_time", f"< discharge_max_time ({self.discharge_max_time})")
         if not self.empty_fraction < 1.0:
