@@ -7,13 +7,18 @@ takes B1's 0.249 down to 0.14). So the input is found by bisection on collisions
 conditions of the scene (grain size, model modulus, timestep, impact speed), and cached by
 those.
 
-The verdict. With JKR cohesion the rebound is not continuous in the input: the neck breaks
-on a whole timestep, so e(input) jumps (LAMMPS 2021, B1 pp at 0.3 T_R: from 0.2315 to 0.2583
-between two inputs 0.001 apart) and the closest point can miss the target by up to half a
-jump. A miss within ``TOLERANCE`` is a calibration; within ``STEP_TOLERANCE`` it is kept
-with a notice naming the miss; beyond it the target is out of this contact's reach (the
-cohesion holds or releases the pair whatever the damping) and the calibration is an error
-naming the fix.
+Each trial is the mean rebound of collisions started a fraction of a step apart
+(``engines.base.COLLISION_PHASES``): with JKR cohesion the neck breaks on a whole timestep,
+so one collision's rebound depends on where the step grid falls (LAMMPS 2021, B1 pp at
+0.3 T_R: 0.217–0.263 for one input) and jumps between inputs a thousandth apart. One
+collision per trial calibrated every LAMMPS 2021 mix's pp restitution to 0.2576–0.2589,
+whatever its target (0.246–0.257), because the targets fell inside one jump; the mean over
+the phases, the rebound a scene's collisions have on average, moves smoothly with the input.
+
+The verdict. A miss within ``TOLERANCE`` is a calibration; within ``STEP_TOLERANCE`` (what
+is left of the jumps in the mean) it is kept with a notice naming the miss; beyond it the
+target is out of this contact's reach (the cohesion holds or releases the pair whatever the
+damping) and the calibration is an error naming the fix.
 
 The cache. ``$XDG_CACHE_HOME/dem_orch/calibration.json`` maps a key (the hash of the engine
 build, the calibration templates, the contact without its damping input and the conditions)
@@ -35,6 +40,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from .engines import template
+from .engines.base import COLLISION_PHASES
 from .engines.lammps import Contact
 from .engines.profiles import EngineProfile
 from .errors import EngineError
@@ -45,10 +51,13 @@ from .workspace import notice, write_atomic
 BRACKETS = {"tsuji": (1e-3, 0.999, True), "viscoelastic": (0.0, 1e10, False),
             # LIGGGHTS refuses coefficientRestitution <= 0.05; 1 is undamped.
             "coefficientRestitution": (0.06, 1.0, True)}
-TOLERANCE = 0.002   # |e_measured − e_target| at which the bisection stops
-#: the largest miss kept (with a notice): half the largest jump of e(input) measured where
-#: the JKR neck breaks on a whole step (0.027, LAMMPS 2021, B1 pp), rounded up
-STEP_TOLERANCE = 0.015
+TOLERANCE = 0.001   # |e_measured − e_target| at which the bisection stops: the last digit
+#: of the measured restitutions (0.249); the nine mixes' targets are 0.001–0.011 apart
+#: the largest miss kept (with a notice): twice the largest rise of the phase mean e(input)
+#: between inputs 0.0005 apart (0.0021 where one phase's neck breaks a step earlier; LAMMPS
+#: 2021, B1 pp, 0.3 T_R), for conditions whose jumps are larger (coarser steps, stronger
+#: cohesion). One collision per trial jumped by 0.027 there.
+STEP_TOLERANCE = 0.004
 
 
 @dataclass(frozen=True)
@@ -66,20 +75,25 @@ class Conditions:
 
 def measure_restitution(profile: EngineProfile, kind: str, contact: Contact,
                         cond: Conditions) -> float:
-    """Rebound over approach speed of one head-on collision on the engine (0 if stuck).
+    """Mean rebound over approach speed of the head-on collisions of one calibration deck,
+    one per sub-step phase (``engines.base.COLLISION_PHASES``); a collision whose bodies
+    stick counts 0.
 
     ``contact`` is the engine's own (``template(profile.engine).contacts``). A deck that
     also prints the final surface gap (m) counts a pair still touching as stuck.
     """
     deck = template(profile.engine).render_collision(kind, contact, **asdict(cond))
     text = run_scratch(profile, deck)
+    rebounds = []
     for line in text.splitlines():
         if line.startswith("DEMORCH_RESULT"):
             values = [float(v) for v in line.split()[1:]]
-            if len(values) > 1 and values[1] <= 0:
-                return 0.0
-            return max(0.0, values[0] / cond.speed)
-    raise EngineError(f"{profile.engine}: collision run printed no result")
+            stuck = len(values) > 1 and values[1] <= 0
+            rebounds.append(0.0 if stuck else max(0.0, values[0] / cond.speed))
+    if len(rebounds) != COLLISION_PHASES:
+        raise EngineError(f"{profile.engine}: collision run printed {len(rebounds)} results "
+                          f"of {COLLISION_PHASES}")
+    return sum(rebounds) / len(rebounds)
 
 
 def _cache_path() -> Path:
@@ -93,8 +107,10 @@ def _state(profile: EngineProfile, kind: str, contact: Contact, cond: Conditions
     for path in template(profile.engine).calibration_templates():
         h.update(path.name.encode())
         h.update(path.read_bytes())
+    # The tolerance too: an entry bisected to a looser one is not a calibration to this.
     return {"profile": profile.key, "templates": h.hexdigest(), "kind": kind,
-            "contact": asdict(replace(contact, damping_input=0.0)), "cond": asdict(cond)}
+            "contact": asdict(replace(contact, damping_input=0.0)), "cond": asdict(cond),
+            "tolerance": TOLERANCE}
 
 
 def _key(profile: EngineProfile, kind: str, contact: Contact, cond: Conditions) -> str:

@@ -269,6 +269,7 @@ def ubox(scene, **options):
 def calibrate(mix, preset, size_scale, shear_modulus, dt_fraction, dump_interval, engine,
               engine_path, scene, mix_file, settings, seed):
     """Calibrate restitution → damping input by two-body runs and print the result."""
+    from .engines.base import COLLISION_PHASES
     from .run import calibrate_case
     case = _case(mix, scene, preset, engine, engine_path, seed,
                  {"size_scale": size_scale, "shear_modulus": shear_modulus,
@@ -279,7 +280,7 @@ def calibrate(mix, preset, size_scale, shear_modulus, dt_fraction, dump_interval
     for kind, r in result.items():
         click.echo(f"  {kind}: target e {r['target']:.3f}  {case.profile.capabilities.damping}"
                    f" input {r['input']:.5f}  measured e {r['measured']:.4f}  "
-                   f"({r['runs']} collisions)")
+                   f"({r['runs']} trials of {COLLISION_PHASES} collisions)")
 
 
 #: wall element sizes (m) the trade-off tries on engines with mesh walls: twice as fine and

@@ -69,19 +69,40 @@ def deck_context(plan, model, pp, pw, resume: Resume | None) -> dict:
 
 #: surface gap (fraction of R) the bodies start apart: touching within a few steps
 COLLISION_GAP = 0.05
+#: collisions per calibration deck, started a 1/COLLISION_PHASES step apart. With JKR the neck
+#: breaks on a whole step, so one collision's rebound depends on where the step grid falls
+#: (B1 pp, LAMMPS 2021, 0.3 T_R: 0.217–0.263 over one step's phases at one damping input)
+#: and jumps between inputs. A scene's collisions fall at every phase: their mean rebound is
+#: the one to calibrate, and it varies smoothly with the input.
+COLLISION_PHASES = 16
+#: centre-to-centre spacing (R) of the side-by-side collisions: two radii of clear gap, four
+#: times the neighbour skin, so that they never touch
+COLLISION_SPACING = 4.0
 
 
 def collision_kinematics(kind: str, contact, radius: float, density: float,
                          speed: float, dt_fraction: float, shear_modulus: float,
-                         poisson: float) -> tuple[float, float, float]:
-    """Timestep (s), undamped Hertz contact time (s) and starting gap (m) of a two-body
-    collision deck, the same for every engine (``contact``: any engine's, for its e_eff)."""
+                         poisson: float) -> tuple[float, float, list[float]]:
+    """Timestep (s), undamped Hertz contact time (s) and the starting gaps (m) of a
+    calibration deck's collisions, one per sub-step phase, the same for every engine
+    (``contact``: any engine's, for its e_eff)."""
     dt = ph.timestep(dt_fraction, radius, density, shear_modulus, poisson)
     r_eff = ph.effective_radius(radius, radius if kind == "pp" else None)
     m = ph.sphere_mass(radius, density)
     m_eff = ph.effective_mass(m, m if kind == "pp" else None)
     t_h = ph.hertz_contact_time(m_eff, r_eff, contact.e_eff, speed)
-    return dt, t_h, COLLISION_GAP * radius
+    # The bodies close at ``speed``: one step of approach is speed·dt.
+    gaps = [COLLISION_GAP * radius + k / COLLISION_PHASES * speed * dt
+            for k in range(COLLISION_PHASES)]
+    return dt, t_h, gaps
+
+
+def collision_box(radius: float, collisions: int) -> dict:
+    """Bounds (m) of a calibration deck: four radii each way around every collision (two
+    touching spheres and their approach gap), the collisions side by side along x."""
+    return {"lo": -4 * radius, "hi": 4 * radius,
+            "x_hi": (collisions - 1) * COLLISION_SPACING * radius + 4 * radius,
+            "spacing": COLLISION_SPACING * radius}
 
 
 class EngineTemplate(ABC):

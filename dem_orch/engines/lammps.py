@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from .. import physics as ph
 from ..fidelity import Fidelity
 from ..mixes import Material, Mix, SizeDistribution
-from .base import EngineTemplate, collision_kinematics, deck_context
+from .base import EngineTemplate, collision_box, collision_kinematics, deck_context
 from .deck import Deck, deck_meta, environment
 from .profiles import EngineProfile
 
@@ -84,15 +84,16 @@ def contacts(mix: Mix, glass: Material, steel: Material, fidelity: Fidelity,
 def render_collision(kind: str, contact: Contact, radius: float, density: float,
                      speed: float, dt_fraction: float, shear_modulus: float,
                      poisson: float) -> Deck:
-    """Head-on collision of two equal spheres (pp) or a sphere on the plate (pw) at
-    ``speed`` (m/s, relative); prints the rebound velocity."""
-    dt, t_h, gap = collision_kinematics(kind, contact, radius, density, speed, dt_fraction,
+    """Head-on collisions of two equal spheres (pp) or a sphere on the plate (pw) at
+    ``speed`` (m/s, relative), one per sub-step phase, side by side; prints each one's
+    rebound velocity (m/s)."""
+    dt, t_h, gaps = collision_kinematics(kind, contact, radius, density, speed, dt_fraction,
                                         shear_modulus, poisson)
     # Approach, several contact times, then enough travel to clear the JKR neck.
-    t_total = gap / speed + 5 * t_h + 0.2 * radius / speed
+    t_total = max(gaps) / speed + 5 * t_h + 0.2 * radius / speed
     ctx = {"kind": kind, "c": contact, "radius": radius, "density": density, "speed": speed,
-           "gap": gap, "dt": dt, "steps": math.ceil(t_total / dt),
-           "box": {"lo": -4 * radius, "hi": 4 * radius}}
+           "gaps": gaps, "dt": dt, "steps": math.ceil(t_total / dt),
+           "box": collision_box(radius, len(gaps))}
     return Deck("collision.in", environment("lammps").get_template("collision.in.j2")
                 .render(ctx), meta={"dt": dt, "contact_time": t_h})
 

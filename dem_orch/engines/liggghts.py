@@ -42,7 +42,7 @@ from .. import physics as ph
 from ..errors import EngineNotFound
 from ..fidelity import Fidelity
 from ..mixes import Material, Mix, SizeDistribution
-from .base import EngineTemplate, collision_kinematics, deck_context
+from .base import EngineTemplate, collision_box, collision_kinematics, deck_context
 from .deck import Deck, deck_meta, environment
 from .profiles import MESH_WALL_FIXES, EngineProfile
 
@@ -139,16 +139,17 @@ def _box(radius: float) -> dict:
 def render_collision(kind: str, contact: Contact, radius: float, density: float,
                      speed: float, dt_fraction: float, shear_modulus: float,
                      poisson: float) -> Deck:
-    """Head-on collision of two equal spheres (pp) or a sphere on the plate (pw) at
-    ``speed`` (m/s, relative); prints the rebound velocity and the final surface gap (m)."""
-    dt, t_h, gap = collision_kinematics(kind, contact, radius, density, speed, dt_fraction,
+    """Head-on collisions of two equal spheres (pp) or a sphere on the plate (pw) at
+    ``speed`` (m/s, relative), one per sub-step phase, side by side; prints each one's
+    rebound velocity (m/s) and final surface gap (m)."""
+    dt, t_h, gaps = collision_kinematics(kind, contact, radius, density, speed, dt_fraction,
                                         shear_modulus, poisson)
     # Approach, then several contact times: SJKR ends with the overlap, no neck to clear,
     # but its attraction lengthens the contact beyond the Hertz time.
-    t_total = gap / speed + 5 * t_h
+    t_total = max(gaps) / speed + 5 * t_h
     ctx = {"kind": kind, "c": contact, "radius": radius, "density": density, "speed": speed,
-           "gap": gap, "dt": dt, "steps": math.ceil(t_total / dt), "box": _box(radius),
-           "types": TYPES}
+           "gaps": gaps, "dt": dt, "steps": math.ceil(t_total / dt),
+           "box": collision_box(radius, len(gaps)), "types": TYPES}
     return Deck("collision.in", environment("liggghts").get_template("collision.in.j2")
                 .render(ctx), meta={"dt": dt, "contact_time": t_h})
 

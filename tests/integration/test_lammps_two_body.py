@@ -4,7 +4,7 @@ restitution, and the cohesion law reproduces the study's pull-off force."""
 import pytest
 
 from dem_orch import physics as ph
-from dem_orch.calibration import Conditions, measure_pulloff, measure_restitution
+from dem_orch.calibration import TOLERANCE, Conditions, measure_pulloff, measure_restitution
 from dem_orch.engines import lammps
 from dem_orch.run import calibrate_case
 
@@ -23,7 +23,19 @@ def test_calibrated_damping_reproduces_the_restitution(lammps_profile, make_case
     for kind, e_mix in (("pp", case.mix.e_pp), ("pw", case.mix.e_pw)):
         # Measured afresh (not the cached value) at the scene's impact speed.
         e = measure_restitution(lammps_profile, kind, c[kind], cond)
-        assert e == pytest.approx(e_mix, abs=0.02), kind
+        assert e == pytest.approx(e_mix, abs=TOLERANCE), kind
+
+
+def test_the_calibration_follows_each_mix_target(first_lammps, make_case):
+    """C1's and A3's particle–particle targets are 0.246 and 0.257, the ends of the nine
+    mixes' range. With one collision per trial both calibrated to 0.258 on LAMMPS 2021 (the
+    targets fell inside one jump of e(input)); the mean over the step's phases reaches each."""
+    got = {}
+    for mix in ("C1", "A3"):
+        case = make_case(first_lammps, mix=mix, preset="default")
+        got[mix] = calibrate_case(case)["pp"]
+        assert got[mix]["measured"] == pytest.approx(case.mix.e_pp, abs=TOLERANCE), mix
+    assert got["A3"]["measured"] - got["C1"]["measured"] > 0.011 - 2 * TOLERANCE
 
 
 @pytest.mark.parametrize("speed", [0.2, 1.0])

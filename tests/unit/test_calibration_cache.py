@@ -70,7 +70,7 @@ def test_a_smooth_law_calibrates_within_tolerance_and_is_cached(engine, capsys):
 
 
 def test_a_miss_within_half_a_step_is_kept_with_a_notice(engine, capsys):
-    engine.law = jump(0.3, 0.240, 0.2577)   # best point 0.2577 or 0.240: off by 0.0087–0.009
+    engine.law = jump(0.3, 0.246, 0.2517)   # best point 0.2517 or 0.246: off by 0.0027–0.003
     r = cal.calibrate(PROFILE, "pp", CONTACT, COND)
     assert cal.TOLERANCE < abs(r["measured"] - 0.249) <= cal.STEP_TOLERANCE
     err = capsys.readouterr().err
@@ -92,6 +92,15 @@ def test_a_target_out_of_reach_is_an_error_naming_the_fix_and_is_not_cached(engi
                                           r"\[calibration\] impact_speed"):
         cal.calibrate(PROFILE, "pp", CONTACT, COND)
     assert not cache_file().exists()
+
+
+def test_a_miss_of_one_collision_per_trial_is_now_an_error(engine):
+    """One collision per trial calibrated B1 pp on LAMMPS 2021 to 0.2577 for 0.249 (the
+    target inside one 0.027 jump of e(input)) and was kept with a notice; the phase mean's
+    jumps are a tenth of that, so a miss that large means the contact cannot reach it."""
+    engine.law = jump(0.3, 0.2307, 0.2577)
+    with pytest.raises(EngineError, match=r"calibrates to 0\.2577, off by 0\.009"):
+        cal.calibrate(PROFILE, "pp", CONTACT, COND)
 
 
 def _cached(engine):
@@ -160,3 +169,26 @@ def test_writers_at_once_lose_no_entry(engine):
     stored = json.loads(cache_file().read_text())
     assert sorted(e["target"] for e in stored.values()) == targets
     assert not list(cache_file().parent.glob(".*.tmp"))
+
+
+# --- one trial: the mean over the sub-step phases --------------------------------------------
+
+def _printed(monkeypatch, lines):
+    monkeypatch.setattr(cal, "run_scratch", lambda profile, deck: "\n".join(
+        ["LAMMPS (29 Sep 2021 - Update 2)", *lines, "Total wall time: 0:00:00"]))
+
+
+def test_a_trial_is_the_mean_rebound_over_its_phases_with_a_stuck_pair_as_zero(monkeypatch):
+    """Half the phases rebound at 0.30 m/s, a quarter at 0.20, a quarter stick (final gap
+    ≤ 0): at 0.5 m/s the mean restitution is (0.5·0.6 + 0.25·0.4 + 0.25·0) = 0.4."""
+    k = cal.COLLISION_PHASES
+    lines = (["DEMORCH_RESULT 0.30 1e-4"] * (k // 2) + ["DEMORCH_RESULT 0.20 1e-4"] * (k // 4)
+             + ["DEMORCH_RESULT 0.25 -1e-6"] * (k // 4))
+    _printed(monkeypatch, lines)
+    assert cal.measure_restitution(PROFILE, "pp", CONTACT, COND) == pytest.approx(0.4)
+
+
+def test_a_trial_missing_a_phase_is_an_engine_error(monkeypatch):
+    _printed(monkeypatch, ["DEMORCH_RESULT 0.30"] * (cal.COLLISION_PHASES - 1))
+    with pytest.raises(EngineError, match=f"printed {cal.COLLISION_PHASES - 1} results of"):
+        cal.measure_restitution(PROFILE, "pp", CONTACT, COND)

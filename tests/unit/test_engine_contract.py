@@ -18,8 +18,8 @@ import pytest
 
 from dem_orch.case import Case
 from dem_orch.engines import template
-from dem_orch.engines.base import (RESTART_PREFIX, RUN_END, STAGE_END, STAGE_START,
-                                   EngineTemplate, Resume, stage_marker)
+from dem_orch.engines.base import (COLLISION_PHASES, RESTART_PREFIX, RUN_END, STAGE_END,
+                                   STAGE_START, EngineTemplate, Resume, stage_marker)
 from dem_orch.engines.profiles import CAPABILITIES, EngineProfile
 from dem_orch.errors import EngineNotFound
 from dem_orch.fidelity import load_preset
@@ -381,3 +381,46 @@ def test_the_vocabularies_agree_on_every_macro_a_script_may_call():
     # both engines define.
     public = {e: {n for n in libs[e] if not n.startswith("_")} for e in ENGINES}
     assert called <= public["lammps"] & public["liggghts"]
+
+
+# --- calibration decks --------------------------------------------------------------------
+
+def _atoms(text):
+    """(x, z) of every ``create_atoms … single x y z`` in a deck, in creation order."""
+    return [(float(x), float(z)) for x, z in
+            re.findall(r"^create_atoms\s+\d+ single (\S+) \S+ (\S+)", text, re.M)]
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("kind", ["pp", "pw"])
+def test_a_collision_deck_runs_one_collision_per_sub_step_phase(engine, kind):
+    """The rebound of a JKR collision depends on where the step grid falls, so a calibration
+    trial is the mean over collisions started 1/COLLISION_PHASES of a step apart: their gaps
+    span one step of approach (speed·dt) evenly, and neighbouring collisions stay out of
+    each other's reach (neighbour skin R/2)."""
+    c = case(engine, "slump")
+    model = c.resolve()
+    r, speed = model.psd.d_mean_volume / 2, 0.5
+    tpl = template(engine)
+    contact = tpl.contacts(model, DAMPING)[kind]
+    deck = tpl.render_collision(kind, contact, r, c.glass.density, speed,
+                                c.fidelity.dt_fraction, c.fidelity.shear_modulus,
+                                c.glass.poisson)
+    atoms = _atoms(deck.text)
+    per = 2 if kind == "pp" else 1
+    assert len(atoms) == per * COLLISION_PHASES
+    assert len(re.findall(r"^print\s+\"DEMORCH_RESULT", deck.text, re.M)) == COLLISION_PHASES
+    xs = sorted({x for x, _ in atoms})
+    assert len(xs) == COLLISION_PHASES
+    assert min(b - a for a, b in zip(xs, xs[1:])) > 2 * r + r / 2
+    if kind == "pp":
+        gaps = [hi - lo - 2 * r for (_, lo), (_, hi) in zip(atoms[::2], atoms[1::2])]
+    else:
+        gaps = [z - r for _, z in atoms]
+    step = speed * deck.meta["dt"]
+    assert gaps[0] > 0
+    assert [b - a for a, b in zip(gaps, gaps[1:])] == pytest.approx(
+        [step / COLLISION_PHASES] * (COLLISION_PHASES - 1), rel=1e-3)
+    box = re.search(r"^region\s+box block (.*) units box", deck.text, re.M).group(1).split()
+    lo_x, hi_x = float(box[0]), float(box[1])
+    assert lo_x < xs[0] - r and xs[-1] + r < hi_x
