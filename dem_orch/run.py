@@ -149,7 +149,13 @@ def run_case(case: Case, root: Path, force: bool = False, progress: bool = True,
             ws.set_status("failed", quiet=True, error=str(err or exc) or type(exc).__name__)
             raise
         ws.commit(case)
+        _tell_caveats(case, metrics)
         return metrics
+
+
+def _tell_caveats(case: Case, metrics: dict) -> None:
+    for line in case.scene.caveats(metrics):
+        notice(f"{case.mix.name}, {case.scene.name}: {line}")
 
 
 def _serve(case: Case, ws: Workspace, vtk: bool) -> dict | None:
@@ -166,6 +172,7 @@ def _serve(case: Case, ws: Workspace, vtk: bool) -> dict | None:
             raise
         notice(f"{ws.final}: pictures not drawn ({exc.strerror}); the finished result is "
                "served without them")
+    _tell_caveats(case, metrics)
     return metrics | {"cached": True}
 
 

@@ -286,6 +286,11 @@ class Scene(ABC):
         None: the final state (a heap at rest)."""
         return None
 
+    def caveats(self, results: dict) -> list[str]:
+        """What a reader of these results must be told: conditions the run met that make a
+        metric describe something other than the test (one line each)."""
+        return []
+
     def paired(self) -> "Scene | None":
         """A scene whose result of the same mix, fidelity, seed and engine completes this
         one's (e.g. the J-Ring's passing ability needs the slump flow)."""

@@ -142,7 +142,11 @@ class JRingScene(Scene):
                              axis_radius=s.axis_radius,
                              rising_speed=s.upward_speed * s.lift_speed,
                              directions=s.spread_directions,
-                             outside_radius=r_out, window=self.blocking_window)
+                             outside_radius=r_out, window=self.blocking_window,
+                             fill_tolerance=model.psd.d_max)
+
+    def caveats(self, results: dict) -> list[str]:
+        return self.slump.caveats(results)
 
     def paired(self) -> SlumpScene:
         return self.slump

@@ -188,7 +188,20 @@ class SlumpScene(Scene):
                              gap=self.body_gap * model.psd.d_min,
                              axis_radius=self.axis_radius,
                              rising_speed=self.upward_speed * self.lift_speed,
-                             directions=self.spread_directions)
+                             directions=self.spread_directions,
+                             fill_tolerance=model.psd.d_max)
+
+    def caveats(self, results: dict) -> list[str]:
+        """A cone not full when the lift started: the fill arched over the cone's top (its
+        grains hung in the funnel over a void, and the strike-off took them away), so the
+        slump counts the void and the heap is smaller than the test's."""
+        if results.get("fill_complete", True):
+            return []
+        top = 1e3 * results["initial_top"]
+        return [f"the cone was not full when the lift started (heap top {top:.0f} mm, cone "
+                f"{1e3 * self.cone_height:.0f} mm): the fill arched over the cone's "
+                f"{1e3 * self.cone_top_diameter:.0f} mm top, so the slump counts the void; "
+                f"finer grains (--size-scale) arch less"]
 
     def as_dict(self) -> dict:
         return {"kind": self.kind} | asdict(self)
@@ -215,6 +228,8 @@ class SlumpAnalysis(FrameAnalysis):
     axis_radius    slump is read from grains within this distance of the cone axis
     rising_speed   grains rising faster than this (m/s) ride on the lifted cone
     spread_level   t500's spread diameter (0.5 m by EN 12350-8)
+    fill_tolerance how far the heap's top may stand below the cone's at the lift (m; a
+                   largest grain): lower, the fill arched and ``fill_complete`` is False
     """
 
     cone_height: float
@@ -222,6 +237,7 @@ class SlumpAnalysis(FrameAnalysis):
     axis_radius: float
     rising_speed: float
     directions: int = 180
+    fill_tolerance: float = math.inf
     spread_level: float = SPREAD_LEVEL
 
     def grounded(self, frame) -> np.ndarray:
@@ -246,6 +262,8 @@ class SlumpAnalysis(FrameAnalysis):
         return {"slump": float(last["slump"]), "slump_flow": float(last["slump_flow"]),
                 "t500": t500, "flow_time": float(last["t"]),
                 "initial_top": float(curve["top"].iloc[0]),
+                "fill_complete": bool(curve["top"].iloc[0]
+                                      >= self.cone_height - self.fill_tolerance),
                 "runaway_grains": int(last["grains"] - last["body_grains"])}
 
 

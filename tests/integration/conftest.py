@@ -1,5 +1,7 @@
 """Fixtures that build real cases on the engines installed here."""
 
+import os
+
 import pytest
 
 from dem_orch.engines.profiles import find_engines, probe
@@ -46,16 +48,19 @@ def make_case():
     return _make_case
 
 
-def _check_small_heap(m: dict) -> None:
+def _check_small_heap(m: dict, full: bool = True) -> None:
     """Physical bounds of a finished run on the half-size scene (150 mm cone, 100 mm base):
     a cohesive heap slumps but does not vanish, and spreads beyond the base but not past the
-    plate; the strike-off leaves the top within one grain of the cone top; every size class
-    is present in about its volume fraction."""
+    plate; every size class is present in about its volume fraction. ``full``: the strike-off
+    leaves the top within one largest grain (20 mm at the test preset) of the cone top. The
+    run's own ``fill_complete`` says the same whatever ``full``."""
     assert 0.0 < m["slump"] < 0.150
     assert 0.100 < m["slump_flow"] < 0.500
     assert 100 < m["particles"] < 1000
     assert m["lost_grains"] <= 0.01 * m["particles"]
-    assert m["initial_top"] == pytest.approx(0.150, abs=0.02)
+    assert m["fill_complete"] == (m["initial_top"] >= 0.150 - 0.020)
+    if full:
+        assert m["initial_top"] == pytest.approx(0.150, abs=0.02)
     for want, got in zip(m["size_fractions_target"], m["size_fractions_achieved"]):
         assert got == pytest.approx(want, abs=0.08)
 
@@ -64,3 +69,16 @@ def _check_small_heap(m: dict) -> None:
 def check_small_heap():
     """The physical bounds every engine's half-size run must meet (``_check_small_heap``)."""
     return _check_small_heap
+
+
+@pytest.fixture(scope="session")
+def shared_runs(tmp_path_factory):
+    """A run root for the module fixtures that run one case only to read its results: B1 on
+    the half-size slump at the test preset is the CLI's own test case and the J-Ring's paired
+    slump, on each engine. One root for every xdist worker, so that the case runs once: a
+    second caller waits on the run directory's lock and reuses the result, as a user's second
+    invocation does. Tests that kill, force or edit a run keep their own directories."""
+    base = tmp_path_factory.getbasetemp()
+    root = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "shared-runs"
+    root.mkdir(exist_ok=True)
+    return root

@@ -15,15 +15,15 @@ ENGINES = [pytest.param("lammps", marks=pytest.mark.engine("lammps")),
 
 
 @pytest.fixture(scope="module", params=ENGINES)
-def jring_run(request, tmp_path_factory):
-    out = tmp_path_factory.mktemp(f"jring-{request.param}")
+def jring_run(request, shared_runs):
+    out = shared_runs / request.param
     proc = subprocess.run([sys.executable, "-m", "dem_orch.cli", "jring", "--mix", "B1",
                            "--scene", "jring_small", "--fidelity", "test", "--engine",
                            request.param, "--out", str(out)],
                           capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr
-    (ring,) = out.glob("jring_small-*")
-    (slump,) = out.glob("slump_small-*")
+    (ring,) = out.glob("jring_small-B1-test-s1-*")
+    (slump,) = out.glob("slump_small-B1-test-s1-*")
     return request.param, proc.stdout, ring, slump
 
 

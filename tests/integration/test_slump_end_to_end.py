@@ -14,13 +14,13 @@ pytestmark = pytest.mark.engine
 
 
 @pytest.fixture(scope="module")
-def small_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("runs")
+def small_run(shared_runs):
+    out = shared_runs / "lammps"
     proc = subprocess.run([sys.executable, "-m", "dem_orch.cli", "slump", "--mix", "B1",
                            "--scene", "slump_small", "--fidelity", "test", "--out", str(out)],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
-    (directory,) = out.iterdir()
+    (directory,) = out.glob("slump_small-B1-test-s1-*")
     return proc.stdout, directory
 
 
@@ -48,7 +48,9 @@ def test_curve_grows_monotonically_within_scatter(small_run):
     curve = pd.read_csv(d / "curve.csv")
     assert curve["t"].is_monotonic_increasing
     flow = curve["slump_flow"].to_numpy()
-    assert flow[-1] == pytest.approx(json.loads((d / "metrics.json").read_text())["slump_flow"])
+    # curve.csv keeps 6 significant digits
+    assert flow[-1] == pytest.approx(json.loads((d / "metrics.json").read_text())["slump_flow"],
+                                     rel=1e-5)
     # A spread does not shrink by more than a grain diameter (8 mm at this scale).
     assert (flow[1:] - pd.Series(flow).cummax().to_numpy()[:-1] > -0.016).all()
 

@@ -40,10 +40,10 @@ MATRIX = [
 ]
 
 
-#: The costliest rows (6× and 10× the steps of the test preset): stable on both builds when
-#: measured (docs/stability.md), with the same integrator and Hertz contact on both, so run
-#: here on the first build found (Debian's), the one the regression's goldens belong to.
-ONE_BUILD = ("dt 0.05 T_R", "G 1e9")
+#: The costliest rows (3×, 6× and 10× the steps of the test preset): stable on both builds
+#: when measured (docs/stability.md), with the same integrator and Hertz contact on both, so
+#: run here on the first build found (Debian's), the one the regression's goldens belong to.
+ONE_BUILD = ("dt 0.05 T_R", "G 1e8", "G 1e9")
 
 
 def _stable(m):

@@ -3,10 +3,12 @@
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from dem_orch.dumps import Frame
 from dem_orch.metrics import first_crossing, main_body, slump_flow
+from dem_orch.scenes import load_scene
 from dem_orch.scenes.slump import SlumpAnalysis
 
 
@@ -80,3 +82,23 @@ def test_slump_ignores_grains_riding_up_on_the_cone():
     row = m.per_frame(1.0, _frame(pos, np.full(len(pos), r), vz))
     assert row["top"] == pytest.approx(zs[-1] + r)
     assert row["slump"] == pytest.approx(0.3 - (zs[-1] + r))
+
+
+@pytest.mark.parametrize("top0, full", [(0.148, True), (0.130, True), (0.129, False),
+                                        (0.107, False)])
+def test_a_fill_whose_top_stands_more_than_a_largest_grain_low_is_not_complete(top0, full):
+    """The strike-off leaves the heap's top at the cone's (0.150 m) give or take a grain; a
+    top more than a largest grain (0.020 m) lower means the fill arched over the cone's top
+    and left a void, and the slump then counts the void."""
+    m = SlumpAnalysis(cone_height=0.150, gap=0.002, axis_radius=0.03, rising_speed=0.03,
+                      fill_tolerance=0.020)
+    curve = pd.DataFrame({"t": [0.0, 1.0], "slump_flow": [0.10, 0.20], "slump": [0.0, 0.05],
+                          "top": [top0, top0 - 0.05], "grains": [300, 300],
+                          "body_grains": [300, 300]})
+    assert m.conclude(curve)["fill_complete"] is full
+    scene = load_scene("slump_small")
+    told = scene.caveats(m.conclude(curve))
+    assert bool(told) is not full
+    if told:
+        assert f"heap top {1e3 * top0:.0f} mm, cone 150 mm" in told[0]
+        assert "arched over the cone's 60 mm top" in told[0]
