@@ -88,7 +88,7 @@ def render_collision(kind: str, contact: Contact, radius: float, density: float,
     ``speed`` (m/s, relative), one per sub-step phase, side by side; prints each one's
     rebound velocity (m/s)."""
     dt, t_h, gaps = collision_kinematics(kind, contact, radius, density, speed, dt_fraction,
-                                        shear_modulus, poisson)
+                                         shear_modulus, poisson)
     # Approach, several contact times, then enough travel to clear the JKR neck.
     t_total = max(gaps) / speed + 5 * t_h + 0.2 * radius / speed
     ctx = {"kind": kind, "c": contact, "radius": radius, "density": density, "speed": speed,

@@ -143,7 +143,7 @@ def render_collision(kind: str, contact: Contact, radius: float, density: float,
     ``speed`` (m/s, relative), one per sub-step phase, side by side; prints each one's
     rebound velocity (m/s) and final surface gap (m)."""
     dt, t_h, gaps = collision_kinematics(kind, contact, radius, density, speed, dt_fraction,
-                                        shear_modulus, poisson)
+                                         shear_modulus, poisson)
     # Approach, then several contact times: SJKR ends with the overlap, no neck to clear,
     # but its attraction lengthens the contact beyond the Hertz time.
     t_total = max(gaps) / speed + 5 * t_h
