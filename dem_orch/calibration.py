@@ -250,7 +250,8 @@ def calibrate(profile: EngineProfile, kind: str, contact: Contact, cond: Conditi
         raise EngineError(f"{profile.engine}: restitution {target} ({kind}) is out of reach of"
                           f" damping {contact.damping} (inputs {lo}–{hi} give {e_lo:.3f}–"
                           f"{e_hi:.3f}) at {cond.speed} m/s; raise the impact speed or the "
-                          "model shear modulus")
+                          "model shear modulus, or lower dt_fraction (a contact resolved in "
+                          "too few steps rebounds too high)")
     # e(input) is monotone but not continuous with JKR: the neck breaks on a whole step, so
     # the rebound can jump by a few hundredths. Keep the closest point seen.
     best = min(((lo, e_lo), (hi, e_hi)), key=lambda p: abs(p[1] - target))

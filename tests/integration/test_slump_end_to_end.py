@@ -78,10 +78,11 @@ def test_one_case_under_mpi_agrees_with_serial_within_the_seed_scatter(
     parallel = run_case(replace(make_case(lammps_profile), processes=2), tmp_path,
                          progress=False)
     assert parallel["run_dir"] != serial["run_dir"]
-    # Two ranks sum forces in another order: the fill settles a little differently (a few
-    # grains more or fewer above the strike-off), and the flow carries the difference up to
-    # the seed scatter
-    # (slump flow sd 4.0 % on this scene, docs/reliability.md): 3 sd.
-    assert parallel["particles"] == pytest.approx(serial["particles"], rel=0.02)
+    # Two ranks sum forces in another order: the fill settles as with another seed (a few
+    # grains more or fewer above the strike-off; the nine mixes' seed-1 fills here hold
+    # 326–340 grains where the cone fills, sd 1.2 %), and the flow carries the difference
+    # (slump flow sd 4.0 % on this scene, docs/reliability.md). Two draws differ with √2
+    # times a draw's sd: 3·√2 sd.
+    assert parallel["particles"] == pytest.approx(serial["particles"], rel=0.051)
     for key in ("slump", "slump_flow"):
-        assert parallel[key] == pytest.approx(serial[key], rel=0.12), key
+        assert parallel[key] == pytest.approx(serial[key], rel=0.17), key

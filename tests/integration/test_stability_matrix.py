@@ -5,6 +5,9 @@ with a one-line error naming the cause and the fix."""
 
 import pytest
 
+from dataclasses import replace
+
+from dem_orch import run as run_module
 from dem_orch import stability
 from dem_orch.errors import DemOrchError, RunUnstable
 from dem_orch.run import run_case
@@ -54,8 +57,6 @@ def _stable(m):
 @pytest.mark.parametrize("name, fid, mix, expected", MATRIX, ids=[m[0] for m in MATRIX])
 def test_extreme_setting_is_stable_or_refused(name, fid, mix, expected, make_case,
                                               lammps_profile, tmp_path):
-    from dataclasses import replace
-
     from dem_orch.engines.profiles import find_engines
     if name in ONE_BUILD and lammps_profile.executable != find_engines("lammps")[0]:
         pytest.skip(f"{name}: run on the first LAMMPS build only (ONE_BUILD)")
@@ -84,6 +85,12 @@ def test_in_run_checks_catch_what_the_preflight_would_have_refused(
     # damping) it was measured to stay bounded, and then its result must still pass every
     # stability criterion. Either way no unstable run yields metrics.
     monkeypatch.setattr(stability, "MIN_STEPS_PER_CONTACT", 0)
+    # The damping is calibrated where a contact is resolved (0.3 T_R): at 1.0 T_R the
+    # calibration's own collisions refuse first (LAMMPS 2021: no input rebounds below 0.6;
+    # 2025: the pairs fly apart), and the in-run checks are what this test is about.
+    calibrate = run_module.calibrate_case
+    monkeypatch.setattr(run_module, "calibrate_case", lambda case, model=None: calibrate(
+        replace(case, fidelity=case.fidelity.replace(dt_fraction=0.3))))
     case = make_case(lammps_profile, dt_fraction=1.0)
     try:
         m = run_case(case, tmp_path, progress=False)
@@ -117,8 +124,6 @@ OTHER_SCENES = [
                          ids=[f"{s} {n}" for s, n, *_ in OTHER_SCENES])
 def test_other_scenes_at_the_extremes(scene, name, fid, mix, expected, make_case, tmp_path,
                                       first_lammps):
-    from dataclasses import replace
-
     case = make_case(first_lammps, scene=scene, **fid)
     if mix:
         case = replace(case, mix=case.mix.replace(**mix))
