@@ -1,7 +1,9 @@
 """The batch seam with a stub in place of ``run_case``: order, failures, lost workers, the
 choice of executor and the refusal of dask where it is not installed."""
 
+import json
 import os
+import subprocess
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -87,11 +89,36 @@ def test_a_lost_worker_is_that_cases_error(tmp_path, monkeypatch):
     assert [o.metrics["name"] for o in outcomes if o.metrics] == ["a", "c"]
 
 
-def test_a_dead_local_worker_fails_cases_rather_than_the_batch(tmp_path):
-    outcomes = run_batch(_cases(b={"die": True}), tmp_path, jobs=1, executor="local")
+#: the batch of the dead-worker test, run in an interpreter of its own: the process pool forks
+#: its workers from the process that runs the batch, and a fork of a test-runner worker
+#: carries that runner's threads and pipes (a pytest-xdist worker was seen to go down with it)
+DEAD_WORKER_BATCH = """
+import json, os, sys, time
+from dem_orch import batch
+
+def stub(case, root, force=False, progress=True):
+    time.sleep(0.05 * (3 - case["delay"]))
+    if case.get("die"):
+        os._exit(1)
+    return {"name": case["name"]}
+
+batch.run_case = stub
+cases = [{"name": n, "delay": i, "die": n == "b"} for i, n in enumerate("abc")]
+outcomes = batch.run_batch(cases, sys.argv[1], jobs=1, executor="local")
+print(json.dumps([[o.metrics, o.error] for o in outcomes]))
+"""
+
+
+def test_a_dead_local_worker_fails_cases_rather_than_the_batch(tmp_path, monkeypatch):
+    monkeypatch.delenv(batch.EXECUTOR_ENV, raising=False)
+    proc = subprocess.run([sys.executable, "-c", DEAD_WORKER_BATCH, str(tmp_path)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    outcomes = json.loads(proc.stdout.strip().splitlines()[-1])
     assert len(outcomes) == 3
-    assert outcomes[1].metrics is None and "BrokenProcessPool" in outcomes[1].error
-    assert "\n" not in outcomes[1].error
+    metrics, error = outcomes[1]
+    assert metrics is None and "BrokenProcessPool" in error
+    assert "\n" not in error
 
 
 def test_the_executor_comes_from_the_environment(monkeypatch):
