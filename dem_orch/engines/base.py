@@ -97,9 +97,10 @@ def collision_kinematics(kind: str, contact, radius: float, density: float,
     return dt, t_h, gaps
 
 
-def collision_box(radius: float, collisions: int) -> dict:
-    """Bounds (m) of a calibration deck: four radii each way around every collision (two
-    touching spheres and their approach gap), the collisions side by side along x."""
+def collision_box(radius: float, collisions: int = 1) -> dict:
+    """Bounds (m) of a two-body deck (calibration collisions, pull-offs): four radii each
+    way around every pair (two touching spheres and their approach gap), the pairs side by
+    side along x."""
     return {"lo": -4 * radius, "hi": 4 * radius,
             "x_hi": (collisions - 1) * COLLISION_SPACING * radius + 4 * radius,
             "spacing": COLLISION_SPACING * radius}

@@ -105,7 +105,7 @@ def render_pulloff(kind: str, contact: Contact, radius: float, density: float,
     steps = math.ceil(travel / speed / dt)
     ctx = {"kind": kind, "c": contact, "radius": radius, "density": density, "speed": speed,
            "overlap": overlap, "dt": dt, "steps": steps, "every": max(1, steps // 4000),
-           "box": {"lo": -4 * radius, "hi": 4 * radius}}
+           "box": collision_box(radius)}
     return Deck("pulloff.in", environment("lammps").get_template("pulloff.in.j2").render(ctx))
 
 

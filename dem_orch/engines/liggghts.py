@@ -131,11 +131,6 @@ def contacts(mix: Mix, glass: Material, steel: Material, fidelity: Fidelity,
     return out
 
 
-def _box(radius: float) -> dict:
-    # Four radii each way hold two touching spheres and their approach gap.
-    return {"lo": -4 * radius, "hi": 4 * radius}
-
-
 def render_collision(kind: str, contact: Contact, radius: float, density: float,
                      speed: float, dt_fraction: float, shear_modulus: float,
                      poisson: float) -> Deck:
@@ -186,7 +181,7 @@ def render_pulloff(kind: str, contact: Contact, radius: float, density: float,
     steps = math.ceil(travel / speed / dt)
     ctx = {"kind": kind, "c": contact, "radius": radius, "density": density, "speed": speed,
            "overlap": overlap, "dt": dt, "steps": steps,
-           "every": max(1, steps // PULLOFF_SAMPLES), "box": _box(radius), "types": TYPES}
+           "every": max(1, steps // PULLOFF_SAMPLES), "box": collision_box(radius), "types": TYPES}
     return Deck("pulloff.in", environment("liggghts").get_template("pulloff.in.j2")
                 .render(ctx))
 
