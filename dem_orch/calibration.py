@@ -3,7 +3,7 @@
 No engine's damping input is the measured restitution: LAMMPS 2021's ``tsuji`` input 0.249
 gives 0.39, 2025 has only size- and speed-dependent damping, and JKR adhesion lowers the
 rebound further; LIGGGHTS delivers its coefficientRestitution only without cohesion (SJKR
-takes B1's 0.249 down to 0.14). So the input is found by bisection on collisions run at the
+takes B1's 0.249 down to 0.14). So the input is found by a bracketed search on collisions run at the
 conditions of the scene (grain size, model modulus, timestep, impact speed), and cached by
 those.
 
@@ -51,13 +51,19 @@ from .workspace import notice, write_atomic
 BRACKETS = {"tsuji": (1e-3, 0.999, True), "viscoelastic": (0.0, 1e10, False),
             # LIGGGHTS refuses coefficientRestitution <= 0.05; 1 is undamped.
             "coefficientRestitution": (0.06, 1.0, True)}
-TOLERANCE = 0.001   # |e_measured − e_target| at which the bisection stops: the last digit
+#: where an open-ended model's search starts, and how many tenfold steps it may take: the
+#: slump presets' viscoelastic inputs (LAMMPS 2025, ×2.5 grains) calibrate to 1.7–2.0e6
+OPEN_START = 1e6
+OPEN_STEPS = 10
+TOLERANCE = 0.001   # |e_measured − e_target| at which the search stops: the last digit
 #: of the measured restitutions (0.249); the nine mixes' targets are 0.001–0.011 apart
 #: the largest miss kept (with a notice): twice the largest rise of the phase mean e(input)
 #: between inputs 0.0005 apart (0.0021 where one phase's neck breaks a step earlier; LAMMPS
 #: 2021, B1 pp, 0.3 T_R), for conditions whose jumps are larger (coarser steps, stronger
 #: cohesion). One collision per trial jumped by 0.027 there.
 STEP_TOLERANCE = 0.004
+#: the search's name in a cache entry's state
+SEARCH = "illinois"
 
 
 @dataclass(frozen=True)
@@ -107,10 +113,11 @@ def _state(profile: EngineProfile, kind: str, contact: Contact, cond: Conditions
     for path in template(profile.engine).calibration_templates():
         h.update(path.name.encode())
         h.update(path.read_bytes())
-    # The tolerance too: an entry bisected to a looser one is not a calibration to this.
+    # The tolerance and the search too: an entry searched to a looser tolerance is not a
+    # calibration to this one, and another search stops at another input within it.
     return {"profile": profile.key, "templates": h.hexdigest(), "kind": kind,
             "contact": asdict(replace(contact, damping_input=0.0)), "cond": asdict(cond),
-            "tolerance": TOLERANCE}
+            "tolerance": TOLERANCE, "search": SEARCH}
 
 
 def _key(profile: EngineProfile, kind: str, contact: Contact, cond: Conditions) -> str:
@@ -233,39 +240,53 @@ def calibrate(profile: EngineProfile, kind: str, contact: Contact, cond: Conditi
     target = contact.restitution
     lo, hi, rising = BRACKETS[contact.damping]
 
-    def e_at(x: float) -> float:
-        return measure_restitution(profile, kind, replace(contact, damping_input=x), cond)
+    seen: dict[float, float] = {}
 
-    runs = 0
+    def e_at(x: float) -> float:
+        if x not in seen:
+            seen[x] = measure_restitution(profile, kind, replace(contact, damping_input=x),
+                                          cond)
+        return seen[x]
+
     if not rising:
-        # Open-ended models: double the bracket until it damps below the target.
-        hi_try = 1.0
-        while e_at(hi_try) > target and hi_try < hi:
-            hi_try *= 4
-            runs += 1
-        hi = min(hi, hi_try)
+        # Open-ended models: step tenfold from OPEN_START, up while the rebound is above the
+        # target, down while below, until two neighbouring steps bracket it.
+        x = OPEN_START
+        step = 10.0 if e_at(x) > target else 0.1
+        for _ in range(OPEN_STEPS):
+            if not lo < x * step < hi or (e_at(x * step) > target) != (e_at(x) > target):
+                break
+            x *= step
+        lo, hi = max(lo, min(x, x * step)), min(hi, max(x, x * step))
     e_lo, e_hi = e_at(lo), e_at(hi)
-    runs += 2
     if not (min(e_lo, e_hi) <= target <= max(e_lo, e_hi)):
         raise EngineError(f"{profile.engine}: restitution {target} ({kind}) is out of reach of"
                           f" damping {contact.damping} (inputs {lo}–{hi} give {e_lo:.3f}–"
                           f"{e_hi:.3f}) at {cond.speed} m/s; raise the impact speed or the "
                           "model shear modulus, or lower dt_fraction (a contact resolved in "
                           "too few steps rebounds too high)")
-    # e(input) is monotone but not continuous with JKR: the neck breaks on a whole step, so
-    # the rebound can jump by a few hundredths. Keep the closest point seen.
+    # Regula falsi with the Illinois rule (an end kept twice has its miss halved): the phase
+    # mean moves smoothly with the input, so the tolerance takes 3–6 trials where bisection
+    # took 9–23. e(input) still steps where a phase's neck breaks a step earlier, so the
+    # bracket is kept and the closest point seen is the result.
     best = min(((lo, e_lo), (hi, e_hi)), key=lambda p: abs(p[1] - target))
+    f_lo, f_hi, kept = e_lo - target, e_hi - target, 0
+    # An open-ended coefficient's bracket spans a decade: interpolate in its logarithm.
+    to, back = (math.log, math.exp) if not rising and lo > 0 else (float, float)
     while hi - lo > 1e-5 * max(1.0, hi) and abs(best[1] - target) > TOLERANCE:
-        x = 0.5 * (lo + hi)
+        x = back((to(lo) * f_hi - to(hi) * f_lo) / (f_hi - f_lo))
+        if not lo < x < hi:
+            x = back(0.5 * (to(lo) + to(hi)))
         e = e_at(x)
-        runs += 1
         best = min(best, (x, e), key=lambda p: abs(p[1] - target))
-        if (e < target) == rising:
-            lo = x
+        if (e - target < 0) == (f_lo < 0):
+            lo, f_lo = x, e - target
+            f_hi, kept = (f_hi / 2 if kept == 1 else f_hi), 1
         else:
-            hi = x
+            hi, f_hi = x, e - target
+            f_lo, kept = (f_lo / 2 if kept == -1 else f_lo), -1
     x, e = best
-    result = {"input": x, "measured": e, "target": target, "runs": runs,
+    result = {"input": x, "measured": e, "target": target, "runs": len(seen),
               "profile": profile.key, "kind": kind, "conditions": asdict(cond)}
     # An error leaves nothing in the cache: the next call tries again (after the fix).
     _verdict(profile, kind, contact, cond, result)

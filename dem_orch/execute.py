@@ -18,7 +18,7 @@ from typing import Callable
 
 from .engines import template
 from .engines.deck import Deck
-from .engines.profiles import EngineProfile
+from .engines.profiles import EngineProfile, engine_environment
 from .errors import EngineError, EngineNotFound, InputError
 
 
@@ -155,7 +155,8 @@ def run_engine(profile: EngineProfile, deck_path: Path, *, total_time: float | N
         # its ERROR line; they must not hide the message.
         proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                 stdin=subprocess.DEVNULL, text=True, errors="replace",
-                                bufsize=1, preexec_fn=_die_with_parent)
+                                bufsize=1, preexec_fn=_die_with_parent,
+                                env=engine_environment(processes))
     except OSError as exc:
         raise EngineNotFound(f"cannot start {profile.executable}: {exc.strerror}; "
                              "reinstall the engine or pick another with --engine") from None

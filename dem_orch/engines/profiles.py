@@ -202,6 +202,24 @@ def capabilities_for(engine: str, released):
     return rows[-1]
 
 
+#: Open MPI settings for an engine started without a launcher (one rank). By default such a
+#: singleton starts a runtime daemon and probes every transport, which costs Debian's
+#: LAMMPS and LIGGGHTS 0.3 s a start (0.43 s → 0.10 s for an empty deck, docs/benchmarks.md)
+#: while a one-rank run talks to nobody. MPICH ignores them; a user's own values win.
+SINGLETON_ENV = {"OMPI_MCA_ess_singleton_isolated": "1", "OMPI_MCA_pml": "ob1",
+                 "OMPI_MCA_btl": "self"}
+
+
+def engine_environment(processes: int) -> dict[str, str]:
+    """The environment an engine runs in: this process's, plus ``SINGLETON_ENV`` where it
+    runs as one rank without a launcher."""
+    env = dict(os.environ)
+    if processes == 1:
+        for name, value in SINGLETON_ENV.items():
+            env.setdefault(name, value)
+    return env
+
+
 def probe(engine: str, executable: str) -> EngineProfile:
     """Run ``executable -h`` and build its profile; refuses a build lacking required styles."""
     try:
@@ -210,7 +228,8 @@ def probe(engine: str, executable: str) -> EngineProfile:
         exe = os.path.abspath(executable) if os.sep in executable else executable
         with tempfile.TemporaryDirectory(prefix="dem_orch-probe-") as scratch:
             out = subprocess.run([exe, "-h"], capture_output=True, text=True,
-                                 timeout=60, stdin=subprocess.DEVNULL, cwd=scratch)
+                                 timeout=60, stdin=subprocess.DEVNULL, cwd=scratch,
+                                 env=engine_environment(1))
     except (OSError, subprocess.TimeoutExpired) as exc:
         raise EngineNotFound(f"cannot run {executable}: {exc}; check the path or reinstall "
                              "the engine") from None

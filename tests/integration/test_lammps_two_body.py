@@ -1,11 +1,13 @@
 """Two-body tests on every LAMMPS build found: the calibrated damping reproduces the mix's
 restitution, and the cohesion law reproduces the study's pull-off force."""
 
+from dataclasses import replace
+
 import pytest
 
 from dem_orch import physics as ph
 from dem_orch.calibration import TOLERANCE, Conditions, measure_pulloff, measure_restitution
-from dem_orch.engines import lammps
+from dem_orch.engines import lammps, profiles
 from dem_orch.run import calibrate_case
 
 pytestmark = pytest.mark.engine
@@ -64,3 +66,20 @@ def test_pulloff_force_matches_the_study_convention(lammps_profile, make_case, k
                            case.glass.poisson)
     force = measure_pulloff(lammps_profile, kind, c[kind], radius, case.glass.density, t_r)
     assert force == pytest.approx(expected, rel=0.05)
+
+
+def test_the_one_rank_environment_leaves_the_collision_unchanged(first_lammps, make_case,
+                                                                 monkeypatch):
+    """Open MPI's singleton settings (``profiles.SINGLETON_ENV``) only skip the start-up of
+    transports a one-rank run never uses: the rebound is the same to the last digit with
+    them and with the engine's defaults."""
+    case = make_case(first_lammps, preset="default")
+    model = case.resolve()
+    cond = Conditions(model.psd.d_mean_volume / 2, case.glass.density,
+                      case.scene.impact_speed(), case.fidelity.dt_fraction,
+                      case.fidelity.shear_modulus, case.glass.poisson)
+    c = case.template.contacts(model)["pp"]
+    c = replace(c, damping_input=0.15) if c.damping == "tsuji" else c
+    with_settings = measure_restitution(first_lammps, "pp", c, cond)
+    monkeypatch.setattr(profiles, "SINGLETON_ENV", {})
+    assert measure_restitution(first_lammps, "pp", c, cond) == with_settings

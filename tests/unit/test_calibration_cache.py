@@ -1,7 +1,7 @@
 """The calibration's verdict and its cache: an entry is served only for the request it was
 made for and as it was written; a damaged file, an edit or a miss is never served silently.
 
-The bisection's collisions are replaced by a known rebound law e(input) (monotone, with a
+The search's collisions are replaced by a known rebound law e(input) (monotone, with a
 jump where the JKR neck would break on a whole step); what is tested is what the code does
 with the rebounds, not the engine (tests/integration/test_lammps_two_body.py runs that)."""
 
@@ -35,7 +35,7 @@ def jump(at, low, high):
 
 @pytest.fixture
 def engine(monkeypatch, tmp_path):
-    """The rebound law the bisection sees (set ``engine.law``) and the number of calls."""
+    """The rebound law the search sees (set ``engine.law``) and the number of calls."""
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     monkeypatch.setattr(cal, "_NOTED", set())
 
@@ -67,6 +67,20 @@ def test_a_smooth_law_calibrates_within_tolerance_and_is_cached(engine, capsys):
     # The entry carries the inputs that made it, and a checksum over all of it.
     assert entry["state"]["cond"] == COND.__dict__ and entry["state"]["kind"] == "pp"
     assert entry["checksum"] == cal._checksum(entry)
+
+
+@pytest.mark.parametrize("law, damping", [
+    # LIGGGHTS SJKR's shape: the pair sticks below 0.29, then e rises steeply
+    (lambda x: 1.42 * max(0.0, x - 0.29) + 0.2 * max(0.0, x - 0.29) ** 0.5, "tsuji"),
+    # an open-ended damping coefficient (LAMMPS 2025 viscoelastic): e falls over decades
+    (lambda x: 1.0 / (1.0 + (x / 1.2e6) ** 2), "viscoelastic"),
+])
+def test_the_search_takes_a_few_trials_where_bisection_took_a_dozen(engine, law, damping):
+    engine.law = law
+    r = cal.calibrate(PROFILE, "pp", replace(CONTACT, damping=damping), COND)
+    assert r["measured"] == pytest.approx(0.249, abs=cal.TOLERANCE)
+    # Bisection from the same brackets took 12 (tsuji) and 22 (viscoelastic) trials.
+    assert engine.calls == r["runs"] <= 8
 
 
 def test_a_miss_within_half_a_step_is_kept_with_a_notice(engine, capsys):
