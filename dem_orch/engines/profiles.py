@@ -204,8 +204,9 @@ def capabilities_for(engine: str, released):
 
 #: Open MPI settings for an engine started without a launcher (one rank). By default such a
 #: singleton starts a runtime daemon and probes every transport, which costs Debian's
-#: LAMMPS and LIGGGHTS 0.3 s a start (0.43 s → 0.10 s for an empty deck, docs/benchmarks.md)
-#: while a one-rank run talks to nobody. MPICH ignores them; a user's own values win.
+#: LAMMPS and LIGGGHTS 0.35–0.4 s a start (an empty deck: 0.50 s → 0.08 s and 0.54 s → 0.15 s,
+#: benchmarks/engine_start.py), while a one-rank run talks to nobody. The calibration and the
+#: tests start engines by the hundred. MPICH ignores them; a user's own values win.
 SINGLETON_ENV = {"OMPI_MCA_ess_singleton_isolated": "1", "OMPI_MCA_pml": "ob1",
                  "OMPI_MCA_btl": "self"}
 
