@@ -6,11 +6,21 @@ from dem_orch.engines.profiles import INSTALL_HINT, find_engines
 from dem_orch.paths import MESHES
 
 
+#: modules whose tests are each one independent engine run, with no module fixture worth
+#: sharing: pytest-xdist deals them out one test at a time. Every other module stays on one
+#: worker, so that its module-scoped runs happen once (``--dist loadgroup``). The stability
+#: matrix alone held one worker for some 600 s while the other had finished.
+DEALT_SINGLY = {"test_stability_matrix.py"}
+
+
 def pytest_collection_modifyitems(config, items):
     """Skip ``@pytest.mark.engine(name)`` tests (name defaults to "lammps") on machines
-    without that engine."""
+    without that engine; group each module's tests on one xdist worker but those of
+    ``DEALT_SINGLY``."""
     present: dict[str, bool] = {}
     for item in items:
+        if item.path.name not in DEALT_SINGLY:
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
         mark = item.get_closest_marker("engine")
         if mark is None:
             continue

@@ -6,10 +6,12 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
-from dem_orch.run import run_case
+from dem_orch.engines import lammps
+from dem_orch.run import read_stages, run_case
 
 pytestmark = pytest.mark.engine
 
@@ -64,13 +66,21 @@ def test_sigkill_midway_then_resume(make_case, lammps_profile, tmp_path):
     for key in ("slump", "slump_flow"):
         assert resumed[key] == pytest.approx(whole[key], rel=0.10), key
     assert resumed["particles"] == whole["particles"]
-    # Only the rest of the flow was simulated again.
-    saved = 1 - resumed["engine_time"] / whole["engine_time"]
-    print(f"\nresumed at step {resumed['resumed_from']['step']}: engine time "
-          f"{resumed['engine_time']:.2f} s vs {whole['engine_time']:.2f} s uninterrupted "
-          f"({saved:.0%} saved)")
-    assert saved > 0.2
-    assert not list(directory.glob("restart-*"))
+    # Only the rest of the flow was simulated again: the resumed engine's first thermo row is
+    # at the restart's step, past the fill and part of the lift. Counted in steps: the wall
+    # times of two runs on a shared core vary by more than the saving (on a busy machine a
+    # resume that skipped half the steps took 85 % of the uninterrupted run's time).
+    step = resumed["resumed_from"]["step"]
+    final = Path(resumed["run_dir"])
+    log = final / f"log.resume-{step}.lammps"
+    first = int(lammps.thermo_rows(log.read_text(), 5)[0][0])
+    (whole_dir,) = (tmp_path / "whole").iterdir()
+    end = read_stages(whole_dir)["lift"]["end"]
+    print(f"\nresumed at step {step} of {end}: engine time {resumed['engine_time']:.2f} s vs "
+          f"{whole['engine_time']:.2f} s uninterrupted")
+    assert first == step
+    assert step / end > 0.2
+    assert not list(final.glob("restart-*"))
 
 
 def test_ctrl_c_stops_the_engine_and_keeps_the_restarts(make_case, lammps_profile, tmp_path):
