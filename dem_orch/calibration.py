@@ -3,9 +3,9 @@
 No engine's damping input is the measured restitution: LAMMPS 2021's ``tsuji`` input 0.249
 gives 0.39, 2025 has only size- and speed-dependent damping, and JKR adhesion lowers the
 rebound further; LIGGGHTS delivers its coefficientRestitution only without cohesion (SJKR
-takes B1's 0.249 down to 0.14). So the input is found by a bracketed search on collisions run at the
-conditions of the scene (grain size, model modulus, timestep, impact speed), and cached by
-those.
+takes B1's 0.249 down to 0.14). So the input is found by a bracketed search on collisions
+run at the conditions of the scene (grain size, model modulus, timestep, impact speed), and
+cached by those.
 
 Each trial is the mean rebound of collisions started a fraction of a step apart
 (``engines.base.COLLISION_PHASES``): with JKR cohesion the neck breaks on a whole timestep,
