@@ -17,6 +17,7 @@ import statistics
 import subprocess
 import tempfile
 import time
+from unittest import mock
 
 from dem_orch.case import Case
 from dem_orch.engines import find_engines, profiles, template
@@ -45,18 +46,11 @@ def start_time(profile, starts: int) -> float:
 
 def calibration(case: Case) -> tuple[float, dict]:
     """Wall time (s) of calibrating the case from an empty cache, and its result."""
-    with tempfile.TemporaryDirectory() as tmp:
-        old = os.environ.get("XDG_CACHE_HOME")
-        os.environ["XDG_CACHE_HOME"] = tmp
-        try:
-            t0 = time.perf_counter()
-            cal = calibrate_case(case)
-            return time.perf_counter() - t0, cal
-        finally:
-            if old is None:
-                del os.environ["XDG_CACHE_HOME"]
-            else:
-                os.environ["XDG_CACHE_HOME"] = old
+    with tempfile.TemporaryDirectory() as tmp, mock.patch.dict(os.environ,
+                                                                XDG_CACHE_HOME=tmp):
+        t0 = time.perf_counter()
+        cal = calibrate_case(case)
+        return time.perf_counter() - t0, cal
 
 
 def main() -> None:

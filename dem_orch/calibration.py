@@ -266,7 +266,7 @@ def calibrate(profile: EngineProfile, kind: str, contact: Contact, cond: Conditi
                           "model shear modulus, or lower dt_fraction (a contact resolved in "
                           "too few steps rebounds too high)")
     # Regula falsi with the Illinois rule (an end kept twice has its miss halved): the phase
-    # mean moves smoothly with the input, so the tolerance takes 3–6 trials where bisection
+    # mean moves smoothly with the input, so the tolerance takes 4–6 trials where bisection
     # took 9–23. e(input) still steps where a phase's neck breaks a step earlier, so the
     # bracket is kept and the closest point seen is the result.
     best = min(((lo, e_lo), (hi, e_hi)), key=lambda p: abs(p[1] - target))

@@ -41,8 +41,8 @@ from .scenes.base import Plan
 from .vtk import motion_offset, snapshot_png, write_series
 from .workspace import Workspace, finite, notice, workspace_error, write_atomic
 
-__all__ = ["Case", "calibrate_case", "find_resumes", "load_frames", "prune_restarts",
-           "read_stages", "run_case", "write_atomic"]
+__all__ = ["Case", "calibrate_case", "calibration_conditions", "find_resumes", "load_frames",
+           "prune_restarts", "read_stages", "run_case", "write_atomic"]
 
 #: the stages' start and end steps, as the engine announced them, written by this process
 STAGES_FILE = "stages.json"
@@ -50,13 +50,20 @@ STAGES_FILE = "stages.json"
 RESTARTS_KEPT = 2
 
 
-def calibrate_case(case: Case, model: Model | None = None) -> dict:
-    """Damping inputs for the case's pp and pw contacts, from two-body runs at the volume-mean
-    grain of the modelled size distribution and the scene's impact speed."""
+def calibration_conditions(case: Case, model: Model | None = None) -> Conditions:
+    """Where the case's collisions are calibrated: the volume-mean grain of the modelled size
+    distribution, at the scene's impact speed and the fidelity's timestep and modulus."""
     model = model or case.resolve()
-    cond = Conditions(model.psd.d_mean_volume / 2, case.glass.density,
+    return Conditions(model.psd.d_mean_volume / 2, case.glass.density,
                       case.scene.impact_speed(), case.fidelity.dt_fraction,
                       case.fidelity.shear_modulus, case.glass.poisson)
+
+
+def calibrate_case(case: Case, model: Model | None = None) -> dict:
+    """Damping inputs for the case's pp and pw contacts, from two-body runs at
+    ``calibration_conditions``."""
+    model = model or case.resolve()
+    cond = calibration_conditions(case, model)
     c = case.template.contacts(model)
     return {kind: calibrate(case.profile, kind, c[kind], cond) for kind in ("pp", "pw")}
 

@@ -8,7 +8,7 @@ import pytest
 from dem_orch import physics as ph
 from dem_orch.calibration import TOLERANCE, Conditions, measure_pulloff, measure_restitution
 from dem_orch.engines import lammps, profiles
-from dem_orch.run import calibrate_case
+from dem_orch.run import calibrate_case, calibration_conditions
 
 pytestmark = pytest.mark.engine
 
@@ -75,9 +75,7 @@ def test_the_one_rank_environment_leaves_the_collision_unchanged(first_lammps, m
     them and with the engine's defaults."""
     case = make_case(first_lammps, preset="default")
     model = case.resolve()
-    cond = Conditions(model.psd.d_mean_volume / 2, case.glass.density,
-                      case.scene.impact_speed(), case.fidelity.dt_fraction,
-                      case.fidelity.shear_modulus, case.glass.poisson)
+    cond = calibration_conditions(case, model)
     c = case.template.contacts(model)["pp"]
     c = replace(c, damping_input=0.15) if c.damping == "tsuji" else c
     with_settings = measure_restitution(first_lammps, "pp", c, cond)
