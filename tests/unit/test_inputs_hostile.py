@@ -3,6 +3,7 @@ TOML file holds, loading it gives validated objects or one InputError line namin
 the problem and the fix, and never any other exception."""
 
 import csv
+import dataclasses
 import io
 import json
 import math
@@ -26,6 +27,7 @@ PSD = (CASES / "psd.toml").read_text()
 FIDELITY = (CASES / "fidelity.toml").read_text()
 LOADERS = {"materials": load_materials, "psd": load_psd, "fidelity": load_presets}
 SHIPPED = {"materials": MATERIALS, "psd": PSD, "fidelity": FIDELITY}
+PRESET_FIELDS = {f.name for f in dataclasses.fields(Fidelity)}
 
 # No example database: the tests must not leave files behind in the working tree.
 HYPOTHESIS = settings(deadline=None, database=None, max_examples=150)
@@ -239,7 +241,9 @@ def test_an_unknown_key_is_refused_by_name(work, kind, data, key, value):
     where = data.draw(st.sampled_from(sorted(sections)), label="section")
     # "preset" at the top level of fidelity.toml is the one key that may be a table there.
     assume(key not in sections[where] and key not in sections and key != "preset")
-    assume(not (kind == "fidelity" and where.startswith(("preset.", "scene.")) and key == "note"))
+    # A scene's override table may set any preset field it does not set yet, and note.
+    assume(not (kind == "fidelity" and where.startswith(("preset.", "scene."))
+                and key in {"note", *PRESET_FIELDS}))
     sections[where][_toml_string(key)] = _toml_value(value)
     message = _refused(LOADERS[kind], _write(work, f"extra-{kind}.toml", _render(sections)))
     assert "unknown" in message
