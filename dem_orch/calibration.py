@@ -43,8 +43,9 @@ from .engines import template
 from .engines.base import COLLISION_PHASES
 from .engines.lammps import Contact
 from .engines.profiles import EngineProfile
-from .errors import EngineError
+from .errors import EngineError, RunUnstable
 from .execute import run_scratch
+from .stability import safer_dt_fraction
 from .workspace import notice, write_atomic
 
 #: damping model → (lowest input, highest input, does e rise with the input?)
@@ -64,6 +65,11 @@ TOLERANCE = 0.001   # |e_measured − e_target| at which the search stops: the l
 STEP_TOLERANCE = 0.004
 #: the search's name in a cache entry's state
 SEARCH = "illinois"
+#: what LAMMPS stops with when a collision's spheres fly out of its box
+LOST_ATOMS = "Lost atoms"
+#: an open-ended search that steps into a damping the integration cannot follow halves the
+#: step's logarithm this many times, closing in on the stable side
+OPEN_RETREATS = 4
 
 
 @dataclass(frozen=True)
@@ -89,7 +95,19 @@ def measure_restitution(profile: EngineProfile, kind: str, contact: Contact,
     also prints the final surface gap (m) counts a pair still touching as stuck.
     """
     deck = template(profile.engine).render_collision(kind, contact, **asdict(cond))
-    text = run_scratch(profile, deck)
+
+    def unstable(what: str) -> RunUnstable:
+        return RunUnstable(f"{profile.engine}: the {kind} calibration collision at damping "
+                           f"input {contact.damping_input:g} {what}: at dt "
+                           f"{cond.dt_fraction:g} T_R the integration cannot follow so strong "
+                           "a damping; use --dt-fraction "
+                           f"{safer_dt_fraction(cond.dt_fraction):g} or less")
+    try:
+        text = run_scratch(profile, deck)
+    except EngineError as exc:
+        if LOST_ATOMS not in str(exc):
+            raise
+        raise unstable("lost its spheres") from None
     rebounds = []
     for line in text.splitlines():
         if line.startswith("DEMORCH_RESULT"):
@@ -99,7 +117,10 @@ def measure_restitution(profile: EngineProfile, kind: str, contact: Contact,
     if len(rebounds) != COLLISION_PHASES:
         raise EngineError(f"{profile.engine}: collision run printed {len(rebounds)} results "
                           f"of {COLLISION_PHASES}")
-    return sum(rebounds) / len(rebounds)
+    e = sum(rebounds) / len(rebounds)
+    if e > 1:  # more energy out of a damped contact than went in
+        raise unstable(f"rebounded at {e:.2f} times its approach speed")
+    return e
 
 
 def _cache_path() -> Path:
@@ -253,8 +274,21 @@ def calibrate(profile: EngineProfile, kind: str, contact: Contact, cond: Conditi
         # target, down while below, until two neighbouring steps bracket it.
         x = OPEN_START
         step = 10.0 if e_at(x) > target else 0.1
-        for _ in range(OPEN_STEPS):
-            if not lo < x * step < hi or (e_at(x * step) > target) != (e_at(x) > target):
+        retreats = 0
+        for _ in range(OPEN_STEPS + OPEN_RETREATS):
+            if not lo < x * step < hi:
+                break
+            try:
+                crossed = (e_at(x * step) > target) != (e_at(x) > target)
+            except RunUnstable:
+                # Too strong a damping for the timestep: the target may still lie between
+                # x and the unstable input. Shorter steps; refused when they run out.
+                retreats += 1
+                if retreats > OPEN_RETREATS:
+                    raise
+                step = math.sqrt(step)
+                continue
+            if crossed:
                 break
             x *= step
         lo, hi = max(lo, min(x, x * step)), min(hi, max(x, x * step))

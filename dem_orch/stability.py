@@ -20,7 +20,8 @@ MAX_OVERLAP_FRACTION = 0.10
 #: A Hertz impact integrated in fewer steps than this overshoots its peak overlap by tens of
 #: per cent and gains energy (velocity Verlet on a stiffening spring).
 MIN_STEPS_PER_CONTACT = 4
-#: the timestep fraction every preset uses, stable across the matrix of docs/stability.md
+#: the timestep fraction the presets for results use, stable across the matrix of
+#: docs/stability.md
 SAFE_DT_FRACTION = 0.3
 #: Kinetic energy above this multiple of all potential energy the grains could release means
 #: the integration creates energy.
@@ -78,6 +79,11 @@ def potential_energy(z: np.ndarray, radii: np.ndarray, density: float) -> float:
     return float(np.sum(ph.sphere_mass(radii, density) * ph.G_EARTH * (z - radii)))
 
 
+def safer_dt_fraction(dt_fraction: float) -> float:
+    """The fraction a refusal at ``dt_fraction`` suggests: half of it, at most the safe one."""
+    return min(SAFE_DT_FRACTION, round(dt_fraction / 2, 2))
+
+
 class EnergyWatch:
     """Checks each thermo row: the grains cannot hold more kinetic energy than the potential
     energy they started with (the cone's lift adds a negligible amount)."""
@@ -86,17 +92,12 @@ class EnergyWatch:
         self.bound = ENERGY_MARGIN * bound
         self.dt_fraction = dt_fraction
 
-    @property
-    def safer_dt_fraction(self) -> float:
-        """The fraction a refusal suggests: half this one, at most the safe one."""
-        return min(SAFE_DT_FRACTION, round(self.dt_fraction / 2, 2))
-
     def __call__(self, t: float, ke: float) -> None:
         if not math.isfinite(ke) or ke > self.bound:
             raise RunUnstable(f"kinetic energy {ke:.3g} J at t = {t:.3f} s exceeds all the "
                               f"potential energy the grains hold ({self.bound:.3g} J): the "
                               f"integration is unstable at dt {self.dt_fraction:g} T_R; use "
-                              f"--dt-fraction {self.safer_dt_fraction:g} or less")
+                              f"--dt-fraction {safer_dt_fraction(self.dt_fraction):g} or less")
 
 
 def max_overlap_fraction(frame: Frame) -> float:

@@ -48,6 +48,15 @@ def make_case():
     return _make_case
 
 
+@pytest.fixture
+def finished_b1(shared_runs):
+    """``finished_b1(profile)``: the metrics of B1 on the half-size slump at the test preset,
+    seed 1, on ``profile``, from the shared run root (the CLI's own test case): run once for
+    every test that only compares with it or starts from a copy of it."""
+    from dem_orch.run import run_case
+    return lambda profile: run_case(_make_case(profile), shared_runs / "lammps", progress=False)
+
+
 def _check_small_heap(m: dict, full: bool = True) -> None:
     """Physical bounds of a finished run on the half-size scene (150 mm cone, 100 mm base):
     a cohesive heap slumps but does not vanish, and spreads beyond the base but not past the

@@ -3,6 +3,7 @@ to other inputs it is run again (the run's hash covers its deck's sources, not t
 calibration's)."""
 
 import json
+import shutil
 
 import pytest
 
@@ -12,10 +13,11 @@ pytestmark = pytest.mark.engine
 
 
 def test_a_result_run_with_other_damping_inputs_is_run_again(first_lammps, make_case,
-                                                             tmp_path, capsys):
+                                                             finished_b1, tmp_path, capsys):
     case = make_case(first_lammps)
-    first = run_case(case, tmp_path, progress=False)
+    first = finished_b1(first_lammps)
     directory = case.directory(tmp_path)
+    shutil.copytree(first["run_dir"], directory)
     assert calibration_changed(case, directory) is None
     assert run_case(case, tmp_path, progress=False).get("cached")
     # As if the calibration had been redone to another input since the run.

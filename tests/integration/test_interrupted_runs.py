@@ -46,9 +46,9 @@ def _wait_for_lift_restart(out, proc, min_restarts=2, timeout=300):
     raise AssertionError("no lift restart written")
 
 
-def test_sigkill_midway_then_resume(make_case, lammps_profile, tmp_path):
+def test_sigkill_midway_then_resume(make_case, lammps_profile, finished_b1, tmp_path):
     case = make_case(lammps_profile)
-    whole = run_case(case, tmp_path / "whole", progress=False)
+    whole = finished_b1(lammps_profile)
 
     proc = _start(tmp_path / "killed", lammps_profile)
     directory = _wait_for_lift_restart(tmp_path / "killed", proc)
@@ -74,8 +74,7 @@ def test_sigkill_midway_then_resume(make_case, lammps_profile, tmp_path):
     final = Path(resumed["run_dir"])
     log = final / f"log.resume-{step}.lammps"
     first = int(lammps.thermo_rows(log.read_text(), 5)[0][0])
-    (whole_dir,) = (tmp_path / "whole").iterdir()
-    end = read_stages(whole_dir)["lift"]["end"]
+    end = read_stages(Path(whole["run_dir"]))["lift"]["end"]
     print(f"\nresumed at step {step} of {end}: engine time {resumed['engine_time']:.2f} s vs "
           f"{whole['engine_time']:.2f} s uninterrupted")
     assert first == step

@@ -1,6 +1,7 @@
 """The slump scene end to end on the real engine, on the half-size test scene."""
 
 import json
+import shutil
 import subprocess
 import sys
 
@@ -55,11 +56,12 @@ def test_curve_grows_monotonically_within_scatter(small_run):
     assert (flow[1:] - pd.Series(flow).cummax().to_numpy()[:-1] > -0.016).all()
 
 
-def test_second_invocation_reuses_the_finished_run(lammps_profile, make_case, tmp_path,
-                                                   monkeypatch):
+def test_second_invocation_reuses_the_finished_run(lammps_profile, make_case, finished_b1,
+                                                   tmp_path, monkeypatch):
     case = make_case(lammps_profile)
-    first = run_case(case, tmp_path, progress=False)
-    assert "cached" not in first
+    # The first invocation's run directory, as it left it.
+    first = finished_b1(lammps_profile)
+    shutil.copytree(first["run_dir"], case.directory(tmp_path))
 
     def no_engine(*args, **kwargs):
         raise AssertionError("the engine ran for a finished case")
@@ -72,9 +74,9 @@ def test_second_invocation_reuses_the_finished_run(lammps_profile, make_case, tm
 
 
 def test_one_case_under_mpi_agrees_with_serial_within_the_seed_scatter(
-        lammps_profile, make_case, tmp_path):
+        lammps_profile, make_case, finished_b1, tmp_path):
     from dataclasses import replace
-    serial = run_case(make_case(lammps_profile), tmp_path, progress=False)
+    serial = finished_b1(lammps_profile)
     parallel = run_case(replace(make_case(lammps_profile), processes=2), tmp_path,
                          progress=False)
     assert parallel["run_dir"] != serial["run_dir"]

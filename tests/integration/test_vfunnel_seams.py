@@ -56,9 +56,16 @@ PRESSED = 0.005
 COLUMNS = ("x", "y", "z", "radius", "vx", "vy", "vz")
 
 
+#: The timestep the held-by-cohesion state was characterised at: at the test preset's 0.45
+#: T_R the smallest grain on LIGGGHTS creeps down its corner instead (1.9 mm/s when the gate
+#: opens, 0.5 mm lower by the end), two adhesive contacts at the edge of holding it; the
+#: seams, not that edge, are what these runs check.
+DT_FRACTION = 0.3
+
+
 def _case(engine):
     m = load_materials()
-    fid = load_preset("test").replace(dump_interval=DUMP_INTERVAL)
+    fid = load_preset("test").replace(dump_interval=DUMP_INTERVAL, dt_fraction=DT_FRACTION)
     return Case(mix=load_mix("B1"), scene=load_scene("vfunnel_small"), fidelity=fid,
                 profile=probe(engine, find_engines(engine)[0]), glass=m["glass"],
                 steel=m["steel"], psd=load_psd())

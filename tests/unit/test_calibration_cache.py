@@ -14,7 +14,7 @@ from dem_orch import calibration as cal
 from dem_orch.calibration import Conditions
 from dem_orch.engines.lammps import Contact
 from dem_orch.engines.profiles import CAPABILITIES, EngineProfile
-from dem_orch.errors import EngineError
+from dem_orch.errors import EngineError, RunUnstable
 
 PROFILE = EngineProfile("lammps", "/usr/bin/lmp", "29 Sep 2021 - Update 2", None, {},
                         CAPABILITIES["lammps"][0][1])
@@ -96,6 +96,46 @@ def test_a_miss_within_half_a_step_is_kept_with_a_notice(engine, capsys):
     cal._NOTED.clear()
     cal.calibrate(PROFILE, "pp", CONTACT, COND)
     assert "calibrates to" in capsys.readouterr().err
+
+
+def _unstable_above(limit, law):
+    """``law`` below the damping input ``limit``; above it the collision blows up, as LAMMPS
+    2025's viscoelastic contact does at 0.45 T_R past about 1.3e7 (docs/stability.md)."""
+    def measured(x):
+        if x > limit:
+            raise RunUnstable(f"collision at damping input {x:g} lost its spheres")
+        return law(x)
+    return measured
+
+
+def test_an_open_search_that_steps_past_the_stable_damping_closes_in_below_it(engine):
+    # e = 0.249 at 1.2e7: the tenfold step from 1e7 to 1e8 blows up, 1e7·√10 too.
+    engine.law = _unstable_above(2e7, lambda x: 1.0 / (1.0 + (x / 6.9e6) ** 2))
+    r = cal.calibrate(PROFILE, "pp", replace(CONTACT, damping="viscoelastic"), COND)
+    assert r["measured"] == pytest.approx(0.249, abs=cal.TOLERANCE)
+    assert 1e7 < r["input"] < 2e7
+
+
+def test_a_target_past_the_stable_damping_is_refused_with_a_smaller_timestep(engine):
+    engine.law = _unstable_above(1.5e7, lambda x: 1.0 / (1.0 + (x / 3e6) ** 2))
+    with pytest.raises(RunUnstable, match="lost its spheres"):
+        cal.calibrate(PROFILE, "pp", replace(CONTACT, damping="viscoelastic", restitution=0.02),
+                      COND)
+    assert not cache_file().exists()
+
+
+def test_a_collision_that_loses_its_spheres_or_gains_energy_names_a_smaller_timestep(
+        monkeypatch):
+    def lost(profile, deck):
+        raise EngineError("lammps failed: ERROR: Lost atoms: original 16 current 0; log: x")
+    monkeypatch.setattr(cal, "run_scratch", lost)
+    cond = replace(COND, dt_fraction=0.45)
+    with pytest.raises(RunUnstable, match=r"lost its spheres: at dt 0\.45 T_R .* use "
+                                          r"--dt-fraction 0\.23 or less$"):
+        cal.measure_restitution(PROFILE, "pp", CONTACT, cond)
+    _printed(monkeypatch, ["DEMORCH_RESULT 0.65 1e-4"] * cal.COLLISION_PHASES)
+    with pytest.raises(RunUnstable, match=r"rebounded at 1\.30 times its approach speed"):
+        cal.measure_restitution(PROFILE, "pp", CONTACT, cond)
 
 
 def test_a_target_out_of_reach_is_an_error_naming_the_fix_and_is_not_cached(engine):
