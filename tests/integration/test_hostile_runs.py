@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -57,10 +58,10 @@ def _digest(directory):
             for p in sorted(directory.iterdir()) if p.is_file() and p.name != ".lock"}
 
 
-def test_ctrl_c_during_force_keeps_the_finished_result(tmp_path):
-    first = subprocess.run(CLI + ["--out", str(tmp_path)], capture_output=True, text=True,
-                           timeout=900)
-    assert first.returncode == 0, first.stderr
+def test_ctrl_c_during_force_keeps_the_finished_result(tmp_path, first_lammps, finished_b1):
+    # The CLI's own case, finished once for the session: a first invocation's result.
+    finished = Path(finished_b1(first_lammps)["run_dir"])
+    shutil.copytree(finished, tmp_path / finished.name)
     (final,) = tmp_path.iterdir()
     before = _digest(final)
     proc = _start(tmp_path, "--force")
@@ -135,16 +136,18 @@ def test_a_full_disk_gives_one_line(tmp_path):
 
 
 @needs_mount
-def test_a_full_disk_during_force_keeps_the_finished_result(tmp_path):
+def test_a_full_disk_during_force_keeps_the_finished_result(tmp_path, first_lammps,
+                                                           finished_b1):
     mount = tmp_path / "small"
     mount.mkdir()
     cli = " ".join(CLI + ["--out", str(mount)])
     sums = f"(cd {mount}/slump_small-* && sha256sum $(ls))"
-    # A finished run, then the disk filled up to 300 kB short of full: the forced run fills
-    # the rest.
+    # A finished run (the CLI's own case, finished once for the session, copied in), then
+    # the disk filled up to 300 kB short of full: the forced run fills the rest.
+    finished = finished_b1(first_lammps)["run_dir"]
     fill = (f"dd if=/dev/zero of={mount}/filler bs=1024 count=$(( $(df --output=avail -k "
             f"{mount} | tail -1) - 300 )) status=none")
-    done = _in_tmpfs(mount, "size=3m", f"{cli} > /dev/null", fill,
+    done = _in_tmpfs(mount, "size=3m", f"cp -a {finished} {mount}/", fill,
                      f"{sums} > {tmp_path}/before",
                      f"{{ {cli} --force 2> {tmp_path}/force.err; echo $? > {tmp_path}/rc; }}",
                      f"{sums} > {tmp_path}/after", f"{cli} > {tmp_path}/plain")
