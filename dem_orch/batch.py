@@ -169,6 +169,13 @@ def _lost(exc: BaseException) -> str:
     return f"{what}; the next invocation runs it again"
 
 
+def _internal(exc: BaseException) -> str:
+    """A case stopped by an exception no check raises: a fault of the code, not of the case,
+    and not a reason to leave the other cases unrun or their results unreported."""
+    return (f"internal error ({type(exc).__name__}: {_first_line(exc)}); the other cases went "
+            "on; please report it with this case's name")
+
+
 def _run_one(case: Case, root: Path, force: bool) -> dict:
     return run_case(case, root, force=force, progress=False)
 
@@ -180,8 +187,9 @@ def run_batch(cases: Iterable[Case], root: Path, jobs: int | None = None, force:
     """Run every case (reusing finished ones), ``jobs`` at a time; results in input order.
 
     The executor is ``executor_factory(jobs)`` where given, else the one ``executor`` and
-    ``scheduler`` name (see :func:`choose_executor`). A case that fails, or whose worker is
-    lost, is reported in its Outcome and does not stop the others.
+    ``scheduler`` name (see :func:`choose_executor`). A case that fails, whose worker is
+    lost, or that meets a fault of the code, is reported in its Outcome and does not stop the
+    others.
     """
     cases = list(cases)
     # Workers may start in another directory, or on another node of a shared file system.
@@ -201,5 +209,7 @@ def run_batch(cases: Iterable[Case], root: Path, jobs: int | None = None, force:
                 outcomes[i] = Outcome(cases[i], None, str(exc))
             except lost as exc:
                 outcomes[i] = Outcome(cases[i], None, _lost(exc))
+            except Exception as exc:  # a fault of the code: that one case's, too
+                outcomes[i] = Outcome(cases[i], None, _internal(exc))
             bar.update()
     return [outcomes[i] for i in range(len(cases))]

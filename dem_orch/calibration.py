@@ -67,6 +67,10 @@ STEP_TOLERANCE = 0.004
 SEARCH = "illinois"
 #: what LAMMPS stops with when a collision's spheres fly out of its box
 LOST_ATOMS = "Lost atoms"
+#: an undamped contact (LIGGGHTS' coefficientRestitution 1, the top of its bracket) rebounds
+#: at 1 within the integration's error; faster than this, the integration makes energy
+#: (LAMMPS 2025's viscoelastic contact at 0.45 T_R past its stable damping: 1.28–3.6)
+MAX_REBOUND = 1.05
 #: an open-ended search that steps into a damping the integration cannot follow halves the
 #: step's logarithm this many times, closing in on the stable side
 OPEN_RETREATS = 4
@@ -118,7 +122,7 @@ def measure_restitution(profile: EngineProfile, kind: str, contact: Contact,
         raise EngineError(f"{profile.engine}: collision run printed {len(rebounds)} results "
                           f"of {COLLISION_PHASES}")
     e = sum(rebounds) / len(rebounds)
-    if e > 1:  # more energy out of a damped contact than went in
+    if e > MAX_REBOUND:
         raise unstable(f"rebounded at {e:.2f} times its approach speed")
     return e
 

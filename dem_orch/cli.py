@@ -592,6 +592,71 @@ def tradeoff(mix, base, reference, scene, engine, engine_path, sizes, moduli, dt
 
 
 @cli.command()
+@click.option("--scene", default="slump_small", show_default=True,
+              help="scene name or .toml")
+@click.option("--preset", default="test", show_default=True, help="fidelity preset")
+@click.option("--mix", "base", default="B1", show_default=True,
+              help="mix the samples are named after (every parameter is screened)")
+@click.option("--trajectories", type=click.IntRange(min=2), default=6, show_default=True,
+              help="Morris trajectories: (factors + 1) runs each")
+@click.option("--spread", type=click.FloatRange(0.05, 0.9), default=0.5, show_default=True,
+              help="each factor from (1 - spread) to (1 + spread) times its nine-mix mean")
+@click.option("--design-seed", type=int, default=1, show_default=True,
+              help="seed of the Morris design (the packing seed stays 1)")
+@click.option("--engine", default="lammps", show_default=True, help="engine name")
+@click.option("--engine-path", default=None, help="engine executable")
+@click.option("--mix-file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="mixes CSV whose means the ranges centre on (default: cases/mixes.csv)")
+@click.option("--jobs", type=click.IntRange(min=1), default=None,
+              help="cases run at once (default: the number of cores; with --scheduler the "
+                   "cluster's workers decide)")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("runs"), show_default=True, help="root of the run directories")
+@_executor_options[0]
+@_executor_options[1]
+def sensitivity(scene, preset, base, trajectories, spread, design_seed, engine, engine_path,
+                mix_file, jobs, out):
+    """Morris screening of the seven contact parameters of a mix: which moves the scene's
+    results most, over a range around the nine mixes and over the mixes' own span."""
+    from dataclasses import replace
+
+    import pandas as pd
+
+    from . import sensitivity as se
+    from .mixes import load_mixes
+    case = _case(base, scene, preset, engine, engine_path, 1, {}, mix_file)
+    fs = se.factors(load_mixes(mix_file) if mix_file else load_mixes(), spread)
+    rows = se.design(fs, trajectories, design_seed)
+    mixes = se.sample_mixes(case.mix, fs, rows)
+    outcomes, wall = _run_all([replace(case, mix=m) for m in mixes], out, jobs, "sensitivity")
+    specs = [m for m in case.scene.metrics if m.compare == "sigma"]
+    names = [m.name for m in specs]
+    runs = pd.DataFrame(rows, columns=[f.name for f in fs])
+    runs.insert(0, "mix", [m.name for m in mixes])
+    for name in names + ["particles", "engine_time"]:
+        runs[name] = [o.metrics.get(name) for o in outcomes]
+    table = se.indices(fs, rows, runs, names)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = out / f"sensitivity-{case.scene.name}-{preset}-{case.profile.key}"
+    runs.to_csv(_beside(stem, "-runs.csv"), index=False, float_format="%.6g")
+    table.to_csv(_beside(stem, ".csv"), index=False, float_format="%.4g")
+    se.plot(table, {m.name: (m.label, m.scale, m.unit) for m in specs}, _beside(stem, ".png"),
+            f"{case.profile.engine} {case.profile.version}, {case.scene.name} at {preset}: "
+            f"Morris, {trajectories} trajectories, factors ×{1 - spread:g}–{1 + spread:g} of "
+            "the nine-mix mean")
+    for m in specs:
+        t = table[table["metric"] == m.name].sort_values("rank")
+        mean = runs[m.name].mean()
+        click.echo(f"{m.label} ({m.unit}; mean over the design {m.scale * mean:.1f}):")
+        for r in t.itertuples():
+            click.echo(f"  {r.rank}. {se.FACTORS[r.factor]:<7} μ* {m.scale * r.mu_star:7.1f} "
+                       f"± {m.scale * r.mu_star_conf:5.1f}   μ {m.scale * r.mu:+7.1f}   "
+                       f"σ {m.scale * r.sigma:6.1f}   over the mixes {m.scale * r.over_the_mixes:5.1f}")
+    click.echo(f"written: {stem}.csv, {stem}-runs.csv, {stem}.png; {len(outcomes)} runs, "
+               f"wall time {wall:.0f} s")
+
+
+@cli.command()
 @click.option("--scene", default="slump", show_default=True, help="scene name or .toml")
 @click.option("--fidelity", "preset", default="default", show_default=True,
               help="preset whose size scale and element size the meshes follow")

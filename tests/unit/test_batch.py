@@ -16,7 +16,7 @@ from dem_orch.batch import choose_executor, run_batch
 from dem_orch.cli import cli
 from dem_orch.errors import EngineError, InputError
 
-BATCH_COMMANDS = ("regress", "scatter", "validate", "tradeoff")
+BATCH_COMMANDS = ("regress", "scatter", "validate", "tradeoff", "sensitivity")
 
 
 def _stub(case, root, force=False, progress=True):
@@ -26,6 +26,8 @@ def _stub(case, root, force=False, progress=True):
         raise EngineError(f"lammps failed: case {case['name']} blew up")
     if case.get("die"):
         os._exit(1)
+    if case.get("bug"):
+        raise KeyError("reach")
     return {"name": case["name"], "root": str(root), "progress": progress, "force": force}
 
 
@@ -64,6 +66,16 @@ def test_a_failing_case_does_not_stop_the_others(tmp_path):
     assert outcomes[0].error is None and outcomes[2].error is None
 
 
+@pytest.mark.parametrize("executor", ["threads", "local"])
+def test_a_fault_of_the_code_in_one_case_is_that_cases_error(executor, tmp_path):
+    factory = _threads if executor == "threads" else None
+    outcomes = run_batch(_cases(a={"bug": True}), tmp_path, jobs=2, executor_factory=factory,
+                         executor="local")
+    assert [o.metrics is not None for o in outcomes] == [False, True, True]
+    assert outcomes[0].error.startswith("internal error (KeyError: 'reach'); the other cases")
+    assert "\n" not in outcomes[0].error
+
+
 class _Gone(ConnectionError):
     pass
 
@@ -100,6 +112,8 @@ def stub(case, root, force=False, progress=True):
     time.sleep(0.05 * (3 - case["delay"]))
     if case.get("die"):
         os._exit(1)
+    if case.get("bug"):
+        raise KeyError("reach")
     return {"name": case["name"]}
 
 batch.run_case = stub

@@ -136,6 +136,9 @@ def test_a_collision_that_loses_its_spheres_or_gains_energy_names_a_smaller_time
     _printed(monkeypatch, ["DEMORCH_RESULT 0.65 1e-4"] * cal.COLLISION_PHASES)
     with pytest.raises(RunUnstable, match=r"rebounded at 1\.30 times its approach speed"):
         cal.measure_restitution(PROFILE, "pp", CONTACT, cond)
+    # An undamped contact rebounds at 1 within the integration's error: a measurement.
+    _printed(monkeypatch, ["DEMORCH_RESULT 0.5002 1e-4"] * cal.COLLISION_PHASES)
+    assert cal.measure_restitution(PROFILE, "pp", CONTACT, cond) == pytest.approx(1.0004)
 
 
 def test_a_target_out_of_reach_is_an_error_naming_the_fix_and_is_not_cached(engine):
