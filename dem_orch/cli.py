@@ -622,6 +622,9 @@ def sensitivity(scene, preset, base, trajectories, spread, design_seed, engine, 
 
     import pandas as pd
 
+    import json
+
+    from . import regress as rg
     from . import sensitivity as se
     from .mixes import load_mixes
     case = _case(base, scene, preset, engine, engine_path, 1, {}, mix_file)
@@ -635,7 +638,12 @@ def sensitivity(scene, preset, base, trajectories, spread, design_seed, engine, 
     runs.insert(0, "mix", [m.name for m in mixes])
     for name in names + ["particles", "engine_time"]:
         runs[name] = [o.metrics.get(name) for o in outcomes]
-    table = se.indices(fs, rows, runs, names)
+    table = se.indices(fs, rows, runs, names, design_seed)
+    # The seed scatter of this scene and preset, where measured: the μ* it alone would give.
+    scatter = rg.scatter_path(case.scene.name, preset, case.profile.key)
+    sd = json.loads(scatter.read_text())["sd"] if scatter.exists() else {}
+    floors = {n: se.noise_floor(sd[n]) if sd.get(n) is not None else None for n in names}
+    table["noise_floor"] = table["metric"].map(floors)
     out.mkdir(parents=True, exist_ok=True)
     stem = out / f"sensitivity-{case.scene.name}-{preset}-{case.profile.key}"
     runs.to_csv(_beside(stem, "-runs.csv"), index=False, float_format="%.6g")
@@ -643,15 +651,18 @@ def sensitivity(scene, preset, base, trajectories, spread, design_seed, engine, 
     se.plot(table, {m.name: (m.label, m.scale, m.unit) for m in specs}, _beside(stem, ".png"),
             f"{case.profile.engine} {case.profile.version}, {case.scene.name} at {preset}: "
             f"Morris, {trajectories} trajectories, factors ×{1 - spread:g}–{1 + spread:g} of "
-            "the nine-mix mean")
+            "the nine-mix mean", floors)
     for m in specs:
         t = table[table["metric"] == m.name].sort_values("rank")
         mean = runs[m.name].mean()
-        click.echo(f"{m.label} ({m.unit}; mean over the design {m.scale * mean:.1f}):")
+        floor = ("" if floors[m.name] is None else
+                 f"; μ* of the seed scatter alone {m.scale * floors[m.name]:.1f}")
+        click.echo(f"{m.label} ({m.unit}; mean over the design {m.scale * mean:.1f}{floor}):")
         for r in t.itertuples():
             click.echo(f"  {r.rank}. {se.FACTORS[r.factor]:<7} μ* {m.scale * r.mu_star:7.1f} "
                        f"± {m.scale * r.mu_star_conf:5.1f}   μ {m.scale * r.mu:+7.1f}   "
-                       f"σ {m.scale * r.sigma:6.1f}   over the mixes {m.scale * r.over_the_mixes:5.1f}")
+                       f"σ {m.scale * r.sigma:6.1f}   over the mixes "
+                       f"{m.scale * r.over_the_mixes:5.1f}")
     click.echo(f"written: {stem}.csv, {stem}-runs.csv, {stem}.png; {len(outcomes)} runs, "
                f"wall time {wall:.0f} s")
 

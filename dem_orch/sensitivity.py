@@ -9,6 +9,7 @@ the nine measured mixes cover, the change that factor alone could make between t
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -80,14 +81,15 @@ def sample_mixes(base: Mix, fs: list[Factor], rows: np.ndarray) -> list[Mix]:
 
 
 def indices(fs: list[Factor], rows: np.ndarray, results: pd.DataFrame,
-            metrics: list[str]) -> pd.DataFrame:
-    """Morris μ*, μ, σ and the 95 % confidence of μ* per factor and metric, in the metric's
-    unit per factor range, and μ* over the nine mixes' span."""
+            metrics: list[str], seed: int = 1) -> pd.DataFrame:
+    """Morris μ*, μ, σ and the 95 % confidence of μ* (bootstrapped, from ``seed``) per
+    factor and metric, in the metric's unit per factor range, and μ* over the nine mixes'
+    span."""
     from SALib.analyze import morris
     frames = []
     for metric in metrics:
         si = morris.analyze(problem(fs), rows, results[metric].to_numpy(dtype=float),
-                            num_levels=LEVELS, print_to_console=False)
+                            num_levels=LEVELS, print_to_console=False, seed=seed)
         share = np.array([f.share for f in fs])
         frames.append(pd.DataFrame({
             "metric": metric, "factor": [f.name for f in fs],
@@ -98,10 +100,19 @@ def indices(fs: list[Factor], rows: np.ndarray, results: pd.DataFrame,
     return out
 
 
+def noise_floor(sd: float) -> float:
+    """The μ* (the metric's unit) the seed scatter alone gives a factor of no effect: each
+    elementary effect is the difference of two runs, each scattering with ``sd``, over the
+    design's grid step Δ = levels / (2 (levels − 1)) of the range, so it scatters with
+    √2·sd/Δ, and the mean of its absolute value is √(2/π) of that."""
+    delta = LEVELS / (2 * (LEVELS - 1))
+    return math.sqrt(2 / math.pi) * math.sqrt(2) * sd / delta
+
+
 def plot(table: pd.DataFrame, labels: dict[str, tuple[str, float, str]], path: Path,
-         title: str) -> None:
+         title: str, floors: dict[str, float] | None = None) -> None:
     """μ* with its confidence, one panel a metric; ``labels``: metric → (label, scale from
-    SI, unit)."""
+    SI, unit); ``floors``: metric → the μ* of the seed scatter alone (SI), drawn dashed."""
     metrics = list(dict.fromkeys(table["metric"]))
     fig, axes = plt.subplots(1, len(metrics), figsize=(4.5 * len(metrics), 3.8), squeeze=False)
     for ax, metric in zip(axes[0], metrics):
@@ -112,6 +123,9 @@ def plot(table: pd.DataFrame, labels: dict[str, tuple[str, float, str]], path: P
                 label="over the design's range")
         ax.barh(y, scale * rows["over_the_mixes"], height=0.4, color="#dd8452",
                 label="over the nine mixes' span")
+        if floors and floors.get(metric) is not None:
+            ax.axvline(scale * floors[metric], color="0.3", ls="--", lw=1,
+                       label="the seed scatter alone")
         ax.set_yticks(y, [FACTORS[f] for f in rows["factor"]])
         ax.set_xlabel(f"Morris μ* of {label} ({unit})")
         ax.grid(axis="x", alpha=0.3)

@@ -66,3 +66,12 @@ def test_the_plot_is_written(tmp_path):
     path = tmp_path / "s.png"
     se.plot(table, {"slump_flow": ("slump flow", 1e3, "mm")}, path, "title")
     assert path.stat().st_size > 10_000
+
+
+def test_the_noise_floor_is_what_pure_scatter_gives(tmp_path):
+    """A response of no effect plus seed scatter (sd 6 mm): its μ* comes out near the floor."""
+    fs = se.factors(MIXES)
+    rows = se.design(fs, trajectories=400, seed=2)
+    y = np.random.default_rng(5).normal(0.25, 0.006, len(rows))
+    table = se.indices(fs, rows, pd.DataFrame({"flow": y}), ["flow"])
+    assert table["mu_star"].to_numpy() == pytest.approx(se.noise_floor(0.006), rel=0.1)
