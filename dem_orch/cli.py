@@ -618,11 +618,10 @@ def sensitivity(scene, preset, base, trajectories, spread, design_seed, engine, 
                 mix_file, jobs, out):
     """Morris screening of the seven contact parameters of a mix: which moves the scene's
     results most, over a range around the nine mixes and over the mixes' own span."""
+    import json
     from dataclasses import replace
 
     import pandas as pd
-
-    import json
 
     from . import regress as rg
     from . import sensitivity as se

@@ -112,8 +112,6 @@ def stub(case, root, force=False, progress=True):
     time.sleep(0.05 * (3 - case["delay"]))
     if case.get("die"):
         os._exit(1)
-    if case.get("bug"):
-        raise KeyError("reach")
     return {"name": case["name"]}
 
 batch.run_case = stub

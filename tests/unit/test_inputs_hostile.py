@@ -422,8 +422,8 @@ def test_a_bad_toml_file_is_refused_in_one_line(tmp_path, kind, content, words):
 
 
 def test_a_note_must_be_text(tmp_path):
-    path = _write(tmp_path, "f.toml", _toml("fidelity", 'note = "integration tests on the '
-                                            'half-size test scene; seconds of CPU"', "note = 3"))
+    path = _write(tmp_path, "f.toml", _toml("fidelity", f'note = "{preset_notes()["test"]}"',
+                                            "note = 3"))
     assert "[preset.test] note = 3 is not text" in _refused(load_presets, path)
 
 
