@@ -339,17 +339,13 @@ _executor_options = [
                       "(default with --executor dask: a LocalCluster of --jobs workers)"),
 ]
 
-_batch_options = [
-    click.option("--mixes", "mix_spec", default="all", show_default=True,
-                 help="comma-separated mix names, or all"),
-    click.option("--preset", "preset", default="ci", show_default=True,
-                 help="fidelity preset"),
-    click.option("--scene", default="slump", show_default=True,
-                 help="scene name or .toml; several comma-separated, e.g. slump,jring"),
+_engine_options = [
     click.option("--engine", default="lammps", show_default=True, help="engine name"),
     click.option("--engine-path", default=None, help="engine executable"),
-    click.option("--mix-file", type=click.Path(path_type=Path), default=None,
-                 help="mixes CSV (default: cases/mixes.csv)"),
+]
+
+#: where a batch's cases run and their results go
+_pool_options = [
     click.option("--jobs", type=click.IntRange(min=1), default=None,
                  help="cases run at once (default: the number of cores; with --scheduler "
                       "the cluster's workers decide)"),
@@ -358,11 +354,30 @@ _batch_options = [
     *_executor_options,
 ]
 
+_batch_options = [
+    click.option("--mixes", "mix_spec", default="all", show_default=True,
+                 help="comma-separated mix names, or all"),
+    click.option("--preset", "preset", default="ci", show_default=True,
+                 help="fidelity preset"),
+    click.option("--scene", default="slump", show_default=True,
+                 help="scene name or .toml; several comma-separated, e.g. slump,jring"),
+    *_engine_options,
+    click.option("--mix-file", type=click.Path(path_type=Path), default=None,
+                 help="mixes CSV (default: cases/mixes.csv)"),
+    *_pool_options,
+]
 
-def batch_options(f):
-    for opt in reversed(_batch_options):
-        f = opt(f)
-    return f
+
+def options(opts):
+    """A decorator applying click options ``opts`` in their listed (help) order."""
+    def apply(f):
+        for opt in reversed(opts):
+            f = opt(f)
+        return f
+    return apply
+
+
+batch_options = options(_batch_options)
 
 
 def _batch_cases(mix_spec, preset, scene, engine, engine_path, mix_file, seeds=(1,)):
@@ -538,21 +553,14 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, jobs, out):
 @click.option("--reference", default="real", show_default=True,
               help="finest preset: the answer the others are measured against")
 @click.option("--scene", default="slump", show_default=True, help="scene name or .toml")
-@click.option("--engine", default="lammps", show_default=True, help="engine name")
-@click.option("--engine-path", default=None, help="engine executable")
+@options(_engine_options)
 @click.option("--sizes", callback=_floats, default=None,
               help="size scales the ladder tries [default: 2.5,2.0,1.5]")
 @click.option("--moduli", callback=_floats, default=None,
               help="shear moduli (Pa) the ladder tries [default: 1e8]")
 @click.option("--dt-fractions", callback=_floats, default=None,
               help="timestep fractions of T_R the ladder tries [default: 0.15,0.05]")
-@click.option("--jobs", type=click.IntRange(min=1), default=None,
-              help="cases run at once (default: the number of cores; with --scheduler the "
-                   "cluster's workers decide)")
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path),
-              default=Path("runs"), show_default=True, help="root of the run directories")
-@_executor_options[0]
-@_executor_options[1]
+@options(_pool_options)
 def tradeoff(mix, base, reference, scene, engine, engine_path, sizes, moduli, dt_fractions,
              jobs, out):
     """CPU time against deviation from the reference, for a ladder of fidelities; rungs the
@@ -603,17 +611,10 @@ def tradeoff(mix, base, reference, scene, engine, engine_path, sizes, moduli, dt
               help="each factor from (1 - spread) to (1 + spread) times its nine-mix mean")
 @click.option("--design-seed", type=int, default=1, show_default=True,
               help="seed of the Morris design (the packing seed stays 1)")
-@click.option("--engine", default="lammps", show_default=True, help="engine name")
-@click.option("--engine-path", default=None, help="engine executable")
+@options(_engine_options)
 @click.option("--mix-file", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="mixes CSV whose means the ranges centre on (default: cases/mixes.csv)")
-@click.option("--jobs", type=click.IntRange(min=1), default=None,
-              help="cases run at once (default: the number of cores; with --scheduler the "
-                   "cluster's workers decide)")
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path),
-              default=Path("runs"), show_default=True, help="root of the run directories")
-@_executor_options[0]
-@_executor_options[1]
+@options(_pool_options)
 def sensitivity(scene, preset, base, trajectories, spread, design_seed, engine, engine_path,
                 mix_file, jobs, out):
     """Morris screening of the seven contact parameters of a mix: which moves the scene's
@@ -627,7 +628,7 @@ def sensitivity(scene, preset, base, trajectories, spread, design_seed, engine, 
     from . import sensitivity as se
     from .mixes import load_mixes
     case = _case(base, scene, preset, engine, engine_path, 1, {}, mix_file)
-    fs = se.factors(load_mixes(mix_file) if mix_file else load_mixes(), spread)
+    fs = se.factors(load_mixes(mix_file), spread)
     rows = se.design(fs, trajectories, design_seed)
     mixes = se.sample_mixes(case.mix, fs, rows)
     outcomes, wall = _run_all([replace(case, mix=m) for m in mixes], out, jobs, "sensitivity")
