@@ -7,13 +7,14 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pandas as pd
 import pytest
 
 from dem_orch import run as run_module
-from dem_orch.engines import detect
-from dem_orch.run import run_case
+from dem_orch.engines import detect, liggghts
+from dem_orch.run import read_stages, run_case
 
 pytestmark = pytest.mark.engine("liggghts")
 
@@ -162,5 +163,10 @@ def test_sigkill_in_the_lift_then_resume(small_run, profile, make_case, tmp_path
     for key in ("slump", "slump_flow"):
         assert resumed[key] == pytest.approx(whole[key], rel=0.10), key
     assert resumed["particles"] == whole["particles"]
-    assert resumed["engine_time"] < whole["engine_time"]
+    # Only the rest was simulated again, counted in steps as for LAMMPS: wall times of two
+    # runs on a busy machine vary by more than the saving.
+    step = resumed["resumed_from"]["step"]
+    log = Path(resumed["run_dir"]) / f"log.resume-{step}.liggghts"
+    assert int(liggghts.TEMPLATE.thermo_rows(log.read_text(), 5)[0][0]) == step
+    assert step / read_stages(Path(whole["run_dir"]))["lift"]["end"] > 0.2
     assert not list(directory.glob("restart-*"))
