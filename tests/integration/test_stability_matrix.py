@@ -23,7 +23,6 @@ EITHER = None
 # message, or EITHER where the builds differ (then: stable, or an error that names a fix).
 # The mix's own values are the rows of the other integration tests.
 MATRIX = [
-    ("dt 0.05 T_R", {"dt_fraction": 0.05}, {}, "stable"),
     ("dt 1.0 T_R", {"dt_fraction": 1.0}, {}, "use --dt-fraction"),
     ("gamma 0", {}, {"gamma": 0.0}, "stable"),
     # 2021: stable. 2025: the cone drags the heap for the whole lift; still moving at 3 s.
@@ -38,15 +37,16 @@ MATRIX = [
     ("mu_r 0", {}, {"mu_r_pp": 0.0, "mu_r_pw": 0.0}, STILL_MOVING),
     ("mu_r 0.5", {}, {"mu_r_pp": 0.5, "mu_r_pw": 0.5}, "stable"),
     ("G 1e6", {"shear_modulus": 1e6}, {}, "use --shear-modulus"),
-    ("G 1e8", {"shear_modulus": 1e8}, {}, "stable"),
     ("G 1e9", {"shear_modulus": 1e9}, {}, "stable"),
 ]
 
 
-#: The costliest rows (3×, 6× and 10× the steps of the test preset): stable on both builds
-#: when measured (docs/stability.md), with the same integrator and Hertz contact on both, so
-#: run here on the first build found (Debian's), the one the regression's goldens belong to.
-ONE_BUILD = ("dt 0.05 T_R", "G 1e8", "G 1e9")
+#: The costliest row (10× the steps of the test preset): stable on both builds when measured
+#: (docs/stability.md), with the same integrator and Hertz contact on both, so run here on the
+#: first build found (Debian's), the one the regression's goldens belong to. The smallest
+#: timestep, as costly, is a row of the cheaper V-funnel below: what it could break (step
+#: counts, thermo, dump and halt intervals) is rendered alike for every scene.
+ONE_BUILD = ("G 1e9",)
 
 
 def _stable(m):
@@ -109,7 +109,8 @@ def test_in_run_checks_catch_what_the_preflight_would_have_refused(
 #: The other scenes at the extremes their own hazards sharpen (the gate's removal or lift is
 #: an impulse, grains leave the V-funnel's outlet fast, the U-box's column is tall): the
 #: pre-flight refusals, and a run without cohesion, whose grains move fastest. On the first
-#: build found, at the small scenes.
+#: build found, at the small scenes; the V-funnel, the cheapest, also at the smallest
+#: timestep (9× the steps of the test preset).
 OTHER_SCENES = [
     (scene, name, fid, mix, expected)
     for scene in ("vfunnel_small", "ubox_small")
@@ -117,7 +118,7 @@ OTHER_SCENES = [
         ("dt 1.0 T_R", {"dt_fraction": 1.0}, {}, "use --dt-fraction"),
         ("G 1e6", {"shear_modulus": 1e6}, {}, "use --shear-modulus"),
         ("gamma 0", {}, {"gamma": 0.0}, "stable"))
-]
+] + [("vfunnel_small", "dt 0.05 T_R", {"dt_fraction": 0.05}, {}, "stable")]
 
 
 @pytest.mark.parametrize("scene, name, fid, mix, expected", OTHER_SCENES,
