@@ -120,6 +120,18 @@ def ring_of_bars(count: int, circle_diameter: float, bar_diameter: float, z0: fl
 
 
 @dataclass(frozen=True)
+class Plane:
+    """The planes ``axis`` = ``lo`` and, unless None, ``axis`` = ``hi`` (m), grains between
+    them: a container's faces that no grain can pass round the edges of (a closed box), so
+    that a solid wall and an unbounded plane give the same contacts and the plane costs the
+    engine less (LAMMPS: fix wall/gran, no region to search)."""
+
+    axis: str
+    lo: float
+    hi: float | None = None
+
+
+@dataclass(frozen=True)
 class Slab:
     """A convex steel solid that grains stay outside of: the box ``lo``–``hi`` (m) whose
     extent in x shifts by ``lean`` (m) from its bottom face (z = lo[2]) to its top face, so
@@ -383,6 +395,19 @@ class UBox:
                 Slab((-xo, d, z0), (xo, d + t, z1)),
                 Slab((-xo, -d - t, z0), (xo, -d, z1)),
                 Slab((-h, -d, z0 + self.opening), (h, d, z1)))
+
+    @property
+    def planes(self) -> tuple[Plane, ...]:
+        """The floor and the four outer walls as planes: the box is closed below and around,
+        and its grains stay below the walls' top ``z1`` (the fill is struck off lower), so
+        no grain reaches an edge of those solids (``solids[:5]``)."""
+        xo, d = self.half_width, self.depth / 2
+        return (Plane("z", self.z0), Plane("x", -xo, xo), Plane("y", -d, d))
+
+    @property
+    def inner_solids(self) -> tuple[Slab, ...]:
+        """The solids that are not ``planes``: the partition, whose bottom edge grains pass."""
+        return self.solids[5:]
 
 
 Shape = Plate | Frustum | Bars | VFunnel | RectTube | Gate | Panel | UBox

@@ -2,6 +2,7 @@
 as convex solids, the fill of the first chamber, the gate's lift, and the level metric on
 synthetic beds whose levels are known."""
 
+import re
 from dataclasses import replace
 from types import SimpleNamespace
 
@@ -156,13 +157,27 @@ def test_the_plan_fills_the_first_chamber_and_lifts_the_gate_clear(planned):
     assert (bars.z0, bars.z1) == pytest.approx((z0, z0 + s.opening_height))
 
 
-def test_lammps_builds_the_box_and_moves_the_gate_as_regions(planned, mesh_cache):
+def test_lammps_builds_the_box_of_planes_and_the_partition_and_moves_the_gate(planned,
+                                                                             mesh_cache):
     c, model, plan = planned
     tpl = c.template
     tpl.supports(plan, c.profile)
     deck = tpl.render(plan, model, {"pp": 0.1, "pw": 0.1}, None)
     text = deck.text
-    assert text.count("region          r_box_") == 6
+    (box,) = [w.shape for w in plan.walls if w.name == "box"]
+    # The floor and the four outer walls are planes at the box's inner faces; only the
+    # partition, whose bottom edge grains pass, is a solid.
+    planes = re.findall(r"^fix\s+box_\d+ all wall/gran granular .* ([xyz])plane (\S+) (\S+)$",
+                        text, re.M)
+    assert [a for a, _, _ in planes] == ["z", "x", "y"]
+    assert planes[0][2] == "NULL"
+    assert [float(v) for _, lo, hi in planes for v in (lo, hi) if v != "NULL"] == \
+        pytest.approx([box.z0, -box.half_width, box.half_width, -box.depth / 2, box.depth / 2])
+    (partition,) = re.findall(r"^region\s+r_box_\d+ block (.*) side out units box$", text,
+                              re.M)
+    (solid,) = box.inner_solids
+    assert [float(v) for v in partition.split()] == \
+        pytest.approx([v for lo_hi in zip(solid.lo, solid.hi) for v in lo_hi])
     assert "region          r_gate_1 block" in text and "move NULL NULL v_dz_gate" in text
     assert "variable        dz_gate equal" in text
 
