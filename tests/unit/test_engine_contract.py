@@ -8,6 +8,7 @@ script calls. No engine runs here."""
 
 import math
 import re
+import sys
 from dataclasses import dataclass, replace
 from datetime import date
 from functools import lru_cache
@@ -16,6 +17,7 @@ import jinja2
 import jinja2.nodes
 import pytest
 
+from dem_orch import packing
 from dem_orch.case import Case
 from dem_orch.engines import template
 from dem_orch.engines.base import (COLLISION_PHASES, RESTART_PREFIX, RUN_END, STAGE_END,
@@ -73,12 +75,24 @@ PAIRS = [(e, s) for e in ENGINES for s in SCENES if _kinds(s) <= template(e).SHA
 REFUSED = [(e, s) for e in ENGINES for s in SCENES if (e, s) not in PAIRS]
 
 
+#: share of a scene's fill that is placed here: the deck's structure does not depend on how
+#: many grains its packing file holds, and the full V-funnel's and U-box's fills (18,000 and
+#: 15,000 grains) took 40 s to place
+PLACED_SHARE = 0.02
+
+
 @lru_cache(maxsize=None)
 def _plan(scene):
     # Plans are engine-neutral (an engine only receives one): each scene's grains are placed
     # once for both engines.
     c = case("lammps", scene)
-    return c.scene.plan(c.resolve())
+    with pytest.MonkeyPatch.context() as mp:
+        # Wherever a scene (or the scene it builds on, as the J-Ring on the slump) places.
+        for module in [m for name, m in sys.modules.items()
+                       if name.startswith("dem_orch.scenes.") and hasattr(m, "place")]:
+            mp.setattr(module, "place", lambda column, psd, solid, seed, **kw: packing.place(
+                column, psd, PLACED_SHARE * solid, seed, **kw))
+        return c.scene.plan(c.resolve())
 
 
 @pytest.fixture(scope="module", autouse=True)
