@@ -267,7 +267,7 @@ def place(column: Column | SlotColumn, psd: SizeDistribution, solid_volume: floa
     radii = np.concatenate([np.full(n, d / 2) for d, n in
                             sorted(zip(psd.diameters, counts), reverse=True)])
     grid = _Grid(column.bounds, 2 * radii.max() * (1 + clearance))
-    pos = np.empty((len(radii), 3))
+    pos = np.zeros((len(radii), 3))
     batch = 64
     for i, r in enumerate(radii):
         placed = False

@@ -11,9 +11,9 @@ from dem_orch.paths import MESHES
 #: worker, so that its module-scoped runs happen once (``--dist loadgroup``). The stability
 #: matrix's runs add up to some 600 s, which one worker ran alone at the end of the suite.
 DEALT_SINGLY = {"test_stability_matrix.py"}
-#: the longest of those (about 50–110 s each, several times any other test): they and the rest
-#: of the singly dealt tests are collected first, so that no worker is left running one of
-#: them alone while the other has finished
+#: the longest of those (about 50 s each, twice most other tests): they and the rest of the
+#: singly dealt tests are collected first, so that no worker is left running one of them
+#: alone while the other has finished
 LONGEST = ("G 1e9]", "dt 0.05 T_R]")
 
 

@@ -26,12 +26,17 @@ def profile(first_lammps):
     return first_lammps
 
 
+#: the cheapest scene (a few seconds of engine a case): the executor, not the scene, is under
+#: test
+SCENE = "vfunnel_small"
+
+
 def _steady(metrics: dict) -> dict:
     return {k: v for k, v in metrics.items() if k not in VOLATILE}
 
 
 def test_a_local_cluster_gives_the_local_pools_results(profile, make_case, tmp_path):
-    cases = [make_case(profile, "B1"), make_case(profile, "C3")]
+    cases = [make_case(profile, "B1", SCENE), make_case(profile, "C3", SCENE)]
     t0 = time.perf_counter()
     on_dask = run_batch(cases, tmp_path, jobs=2, executor="dask")
     t_dask = time.perf_counter() - t0
@@ -75,7 +80,7 @@ def _kill_tree(pid: int) -> None:
 
 def test_a_lost_worker_fails_only_its_case_and_the_next_invocation_runs_only_it(
         profile, make_case, tmp_path):
-    cases = [make_case(profile, "B1", seed=2), make_case(profile, "C3", seed=2)]
+    cases = [make_case(profile, "B1", SCENE, seed=2), make_case(profile, "C3", SCENE, seed=2)]
     victim = cases[0].directory(tmp_path).name
     pools, killed, done = [], {}, threading.Event()
 

@@ -37,16 +37,7 @@ MATRIX = [
     ("mu_r 0", {}, {"mu_r_pp": 0.0, "mu_r_pw": 0.0}, STILL_MOVING),
     ("mu_r 0.5", {}, {"mu_r_pp": 0.5, "mu_r_pw": 0.5}, "stable"),
     ("G 1e6", {"shear_modulus": 1e6}, {}, "use --shear-modulus"),
-    ("G 1e9", {"shear_modulus": 1e9}, {}, "stable"),
 ]
-
-
-#: The costliest row (10× the steps of the test preset): stable on both builds when measured
-#: (docs/stability.md), with the same integrator and Hertz contact on both, so run here on the
-#: first build found (Debian's), the one the regression's goldens belong to. The smallest
-#: timestep, as costly, is a row of the cheaper V-funnel below: what it could break (step
-#: counts, thermo, dump and halt intervals) is rendered alike for every scene.
-ONE_BUILD = ("G 1e9",)
 
 
 def _stable(m):
@@ -57,9 +48,6 @@ def _stable(m):
 @pytest.mark.parametrize("name, fid, mix, expected", MATRIX, ids=[m[0] for m in MATRIX])
 def test_extreme_setting_is_stable_or_refused(name, fid, mix, expected, make_case,
                                               lammps_profile, tmp_path):
-    from dem_orch.engines.profiles import find_engines
-    if name in ONE_BUILD and lammps_profile.executable != find_engines("lammps")[0]:
-        pytest.skip(f"{name}: run on the first LAMMPS build only (ONE_BUILD)")
     case = make_case(lammps_profile, **fid)
     if mix:
         case = replace(case, mix=case.mix.replace(**mix))
@@ -109,8 +97,11 @@ def test_in_run_checks_catch_what_the_preflight_would_have_refused(
 #: The other scenes at the extremes their own hazards sharpen (the gate's removal or lift is
 #: an impulse, grains leave the V-funnel's outlet fast, the U-box's column is tall): the
 #: pre-flight refusals, and a run without cohesion, whose grains move fastest. On the first
-#: build found, at the small scenes; the V-funnel, the cheapest, also at the smallest
-#: timestep (9× the steps of the test preset).
+#: build found, at the small scenes. The V-funnel, the cheapest, also runs the two costliest
+#: settings, the smallest timestep and the stiffest modulus (9× and 10× the steps of the
+#: test preset): they set how finely a contact is resolved in time (dt follows T_R ∝ G^-½)
+#: and how many steps the stages and their intervals span, which every scene renders alike,
+#: and the V-funnel's gate and free fall are the sharpest impulses of the four scenes.
 OTHER_SCENES = [
     (scene, name, fid, mix, expected)
     for scene in ("vfunnel_small", "ubox_small")
@@ -118,7 +109,8 @@ OTHER_SCENES = [
         ("dt 1.0 T_R", {"dt_fraction": 1.0}, {}, "use --dt-fraction"),
         ("G 1e6", {"shear_modulus": 1e6}, {}, "use --shear-modulus"),
         ("gamma 0", {}, {"gamma": 0.0}, "stable"))
-] + [("vfunnel_small", "dt 0.05 T_R", {"dt_fraction": 0.05}, {}, "stable")]
+] + [("vfunnel_small", "dt 0.05 T_R", {"dt_fraction": 0.05}, {}, "stable"),
+      ("vfunnel_small", "G 1e9", {"shear_modulus": 1e9}, {}, "stable")]
 
 
 @pytest.mark.parametrize("scene, name, fid, mix, expected", OTHER_SCENES,
