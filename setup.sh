@@ -48,9 +48,14 @@ if [ "$env_dir" = .venv ]; then
         echo '*' > .venv/.gitignore
     fi
 fi
-"$env_dir/bin/python" -m pip install -q -e ".[test]"
+lammps_pid=""
 if [ "${DEM_ORCH_PYPI_LAMMPS:-0}" = 1 ] && [ ! -x .venv-lammps/bin/lmp ]; then
-    python3 -m venv .venv-lammps
+    # Alongside the package's install: each pip unpacks one file at a time, on one core.
     # Plain `lammps` lacks libmpi; the [mpi] extra brings it.
-    .venv-lammps/bin/pip install -q "lammps[mpi]"
+    ( python3 -m venv .venv-lammps && .venv-lammps/bin/pip install -q "lammps[mpi]" ) &
+    lammps_pid=$!
+fi
+"$env_dir/bin/python" -m pip install -q -e ".[test]"
+if [ -n "$lammps_pid" ]; then
+    wait "$lammps_pid"
 fi
