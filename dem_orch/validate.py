@@ -1,5 +1,5 @@
-"""Simulated metrics next to the published experiments: deviations, their mean, and the rank
-correlation across mixes. Nothing is tuned to these numbers."""
+"""Simulated metrics next to the published experiments: deviations, their mean, the rank
+correlation across mixes and the ratio of their ranges. Nothing is tuned to these numbers."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from scipy.stats import spearmanr  # noqa: E402
 
@@ -42,13 +43,19 @@ def compare(results: dict[str, dict], scene) -> pd.DataFrame:
 
 def statistics(df: pd.DataFrame) -> pd.DataFrame:
     """Per quantity: mixes compared, mean absolute relative deviation, mean relative
-    deviation (bias), and Spearman's rank correlation of simulated against measured."""
+    deviation (bias), Spearman's rank correlation of simulated against measured, and the
+    range ratio: the spread of the simulated values over the mixes (largest − smallest)
+    over that of the measured ones, below 1 where the model tells the mixes apart less than
+    the experiment does."""
     out = []
     for q, g in df.groupby("quantity"):
         rho = spearmanr(g["simulated"], g["measured"]).statistic if len(g) > 2 else float("nan")
+        spread = float(np.ptp(g["measured"]))
+        ratio = float(np.ptp(g["simulated"])) / spread if len(g) > 1 and spread > 0 \
+            else float("nan")
         out.append({"quantity": q, "mixes": len(g), "mean_abs_deviation":
                     g["deviation"].abs().mean(), "mean_deviation": g["deviation"].mean(),
-                    "rank_correlation": rho})
+                    "rank_correlation": rho, "range_ratio": ratio})
     return pd.DataFrame(out)
 
 

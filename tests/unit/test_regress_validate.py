@@ -65,6 +65,11 @@ def test_validation_deviation_and_rank_correlation():
     assert stats.loc["slump_flow", "mean_abs_deviation"] == pytest.approx((0.1 + 0 + 0.2) / 3)
     # measured order C1 < B1 < A1 for slump flow; simulated 0.5244, 0.449, 0.5104: B1 lowest
     assert stats.loc["slump_flow", "rank_correlation"] == pytest.approx(-0.5)
+    # simulated 0.449–0.5244 against measured 0.437–0.464
+    assert stats.loc["slump_flow", "range_ratio"] == pytest.approx((0.5244 - 0.449) /
+                                                                   (0.464 - 0.437))
+    # slump: simulated 0.1809–0.21, measured 0.197–0.21
+    assert stats.loc["slump", "range_ratio"] == pytest.approx((0.21 - 0.1809) / (0.21 - 0.197))
 
 
 def test_validation_ignores_mixes_without_published_values():
