@@ -9,7 +9,7 @@ from dem_orch.paths import MESHES
 #: modules whose tests are each one independent engine run, with no module fixture worth
 #: sharing: pytest-xdist deals them out one test at a time. Every other module stays on one
 #: worker, so that its module-scoped runs happen once (``--dist loadgroup``). The stability
-#: matrix's runs add up to some 600 s, which one worker ran alone at the end of the suite.
+#: matrix's runs add up to some 400 s, which one worker would otherwise run alone.
 DEALT_SINGLY = {"test_stability_matrix.py"}
 #: the longest of those (about 50 s each, twice most other tests): they and the rest of the
 #: singly dealt tests are collected first, so that no worker is left running one of them

@@ -40,11 +40,11 @@ Admitted size scales. Two grains side by side wedge across a gap between bars na
 diameters (``min_gap_ratio``, as for the J-Ring): at the default row the real grains (10 mm)
 leave the 35 mm gaps 3.5 grains wide, ×2 grains 1.75; size scales above the limit are refused.
 
-Engines. LAMMPS: the floor and the four outer walls are planes (the box is closed and no
-grain reaches their edges, so a plane gives a solid's contacts at less cost: 20 % less engine
-time for the small box); the partition above the opening is a block and the gate a block that
-moves up, each a convex steel solid of its own region and wall fix (as the V-funnel's), each
-bar a cylinder. LIGGGHTS has no meshes of the U-box yet and refuses it in one line.
+Engines. LAMMPS: the floor and the four outer walls are planes (the box is closed and no grain
+reaches their edges, so a plane gives a solid's contacts at less cost: a sixth less engine time
+for the small box); the partition above the opening is a block and the gate a block that moves
+up, each a convex steel solid of its own region and wall fix (as the V-funnel's), each bar a
+cylinder. LIGGGHTS has no meshes of the U-box yet and refuses it in one line.
 """
 
 from __future__ import annotations

@@ -182,6 +182,19 @@ def test_lammps_builds_the_box_of_planes_and_the_partition_and_moves_the_gate(pl
     assert "variable        dz_gate equal" in text
 
 
+def test_a_removed_box_unfixes_each_plane_and_solid_it_made(planned, mesh_cache):
+    # No U-box scene removes its box; a plan that did must take away every fix the box made.
+    c, model, plan = planned
+    walls = tuple(replace(w, removed_after="fill") if w.name == "box" else w
+                  for w in plan.walls)
+    text = c.template.render(replace(plan, walls=walls), model, {"pp": 0.1, "pw": 0.1},
+                             None).text
+    made = re.findall(r"^fix\s+(box_\d+)\s", text, re.M)
+    gone = re.findall(r"^unfix\s+(box_\d+)$", text, re.M)
+    assert len(made) == 4 and sorted(gone) == sorted(made)
+    assert text.index("unfix           box_") > text.rindex("fix             box_")
+
+
 def test_liggghts_refuses_the_u_box_in_one_line(planned):
     c, model, plan = planned
     lig = _case(engine="liggghts")
