@@ -1,6 +1,7 @@
 """Fixtures that build real cases on the engines installed here."""
 
 import os
+from pathlib import Path
 
 import pytest
 
@@ -8,6 +9,8 @@ from dem_orch.engines.profiles import find_engines, probe
 from dem_orch.fidelity import load_preset
 from dem_orch.mixes import load_materials, load_mix, load_psd
 from dem_orch.case import Case
+from dem_orch.engines import template
+from dem_orch.engines.base import Resume
 from dem_orch.scenes import load_scene
 
 
@@ -72,6 +75,31 @@ def _check_small_heap(m: dict, full: bool = True) -> None:
         assert m["initial_top"] == pytest.approx(0.150, abs=0.02)
     for want, got in zip(m["size_fractions_target"], m["size_fractions_achieved"]):
         assert got == pytest.approx(want, abs=0.08)
+
+
+def _check_resumed_past(resumed: dict, whole: dict, engine: str) -> None:
+    """Only the rest of the run was simulated again: the resumed engine's first thermo row
+    is at the restart's step, past the fill and a fifth of the lift. Counted in steps: the
+    wall times of two runs on a shared core vary by more than the saving (on a busy machine
+    a resume that skipped half the steps took 85 % of the uninterrupted run's time, and one
+    on LIGGGHTS 104 %)."""
+    from dem_orch.run import read_stages
+    tpl = template(engine)
+    point = resumed["resumed_from"]
+    step = point["step"]
+    log = Path(resumed["run_dir"]) / tpl.log_name(Resume("", point["stage"], step))
+    first = int(tpl.thermo_rows(log.read_text(), 5)[0][0])
+    end = read_stages(Path(whole["run_dir"]))["lift"]["end"]
+    print(f"\nresumed at step {step} of {end}: engine time {resumed['engine_time']:.2f} s vs "
+          f"{whole['engine_time']:.2f} s uninterrupted")
+    assert first == step
+    assert step / end > 0.2
+
+
+@pytest.fixture
+def check_resumed_past():
+    """``check_resumed_past(resumed, whole, engine)``: see ``_check_resumed_past``."""
+    return _check_resumed_past
 
 
 @pytest.fixture

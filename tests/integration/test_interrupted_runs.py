@@ -10,8 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from dem_orch.engines import lammps
-from dem_orch.run import read_stages, run_case
+from dem_orch.run import run_case
 
 pytestmark = pytest.mark.engine
 
@@ -46,7 +45,8 @@ def _wait_for_lift_restart(out, proc, min_restarts=2, timeout=300):
     raise AssertionError("no lift restart written")
 
 
-def test_sigkill_midway_then_resume(make_case, lammps_profile, finished_b1, tmp_path):
+def test_sigkill_midway_then_resume(make_case, lammps_profile, finished_b1, tmp_path,
+                                    check_resumed_past):
     case = make_case(lammps_profile)
     whole = finished_b1(lammps_profile)
 
@@ -66,19 +66,8 @@ def test_sigkill_midway_then_resume(make_case, lammps_profile, finished_b1, tmp_
     for key in ("slump", "slump_flow"):
         assert resumed[key] == pytest.approx(whole[key], rel=0.10), key
     assert resumed["particles"] == whole["particles"]
-    # Only the rest of the flow was simulated again: the resumed engine's first thermo row is
-    # at the restart's step, past the fill and part of the lift. Counted in steps: the wall
-    # times of two runs on a shared core vary by more than the saving (on a busy machine a
-    # resume that skipped half the steps took 85 % of the uninterrupted run's time).
-    step = resumed["resumed_from"]["step"]
+    check_resumed_past(resumed, whole, "lammps")
     final = Path(resumed["run_dir"])
-    log = final / f"log.resume-{step}.lammps"
-    first = int(lammps.thermo_rows(log.read_text(), 5)[0][0])
-    end = read_stages(Path(whole["run_dir"]))["lift"]["end"]
-    print(f"\nresumed at step {step} of {end}: engine time {resumed['engine_time']:.2f} s vs "
-          f"{whole['engine_time']:.2f} s uninterrupted")
-    assert first == step
-    assert step / end > 0.2
     assert not list(final.glob("restart-*"))
 
 

@@ -7,14 +7,13 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pandas as pd
 import pytest
 
 from dem_orch import run as run_module
-from dem_orch.engines import detect, liggghts
-from dem_orch.run import read_stages, run_case
+from dem_orch.engines import detect
+from dem_orch.run import run_case
 
 pytestmark = pytest.mark.engine("liggghts")
 
@@ -147,7 +146,8 @@ def _wait_for(pattern, out, proc, count=2, timeout=600):
     raise AssertionError(f"no {pattern} written")
 
 
-def test_sigkill_in_the_lift_then_resume(small_run, profile, make_case, tmp_path):
+def test_sigkill_in_the_lift_then_resume(small_run, profile, make_case, tmp_path,
+                                         check_resumed_past):
     _, d = small_run
     whole = json.loads((d / "metrics.json").read_text())
     proc = subprocess.Popen(CLI + ["--out", str(tmp_path)], stdout=subprocess.PIPE,
@@ -163,10 +163,5 @@ def test_sigkill_in_the_lift_then_resume(small_run, profile, make_case, tmp_path
     for key in ("slump", "slump_flow"):
         assert resumed[key] == pytest.approx(whole[key], rel=0.10), key
     assert resumed["particles"] == whole["particles"]
-    # Only the rest was simulated again, counted in steps as for LAMMPS: wall times of two
-    # runs on a busy machine vary by more than the saving.
-    step = resumed["resumed_from"]["step"]
-    log = Path(resumed["run_dir"]) / f"log.resume-{step}.liggghts"
-    assert int(liggghts.TEMPLATE.thermo_rows(log.read_text(), 5)[0][0]) == step
-    assert step / read_stages(Path(whole["run_dir"]))["lift"]["end"] > 0.2
+    check_resumed_past(resumed, whole, "liggghts")
     assert not list(directory.glob("restart-*"))
