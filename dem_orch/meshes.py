@@ -388,27 +388,32 @@ def _z_face(z, x0, x1, y0, y1):
 
 
 def mesh_panel(shape: Panel) -> tuple[np.ndarray, np.ndarray]:
-    """Points and triangles of the panel's two large faces (normals ±x, outward): for the
-    pictures (no engine takes this mesh)."""
+    """Points and triangles of the faces grains meet, normals outward: the two large ones
+    (±x) and the bottom, which shares their lower edges (a conforming mesh, so a grain
+    passing under the lifted gate meets each bottom edge as one edge)."""
     (x0, y0, z0), (x1, y1, z1) = shape.lo, shape.hi
     _check_flat(shape, {"thickness": x1 - x0, "width": y1 - y0, "height": z1 - z0})
-    return _rectangles([_x_face(x0, y0, y1, z0, z1), _x_face(x1, y0, y1, z0, z1)],
-                       [(-1.0, 0.0, 0.0), (1.0, 0.0, 0.0)])
+    return _rectangles([_x_face(x0, y0, y1, z0, z1), _x_face(x1, y0, y1, z0, z1),
+                        _z_face(z0, x0, x1, y0, y1)],
+                       [(-1.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, -1.0)])
 
 
 def mesh_ubox(shape: UBox) -> tuple[np.ndarray, np.ndarray]:
     """Points and triangles of the U-box's inner faces (floor, outer walls, the partition's
-    faces and bottom), normals towards the grains: for the pictures (no engine takes this
-    mesh)."""
+    faces and bottom; no front and back in a periodic slice), normals towards the grains;
+    each face two triangles. The partition's
+    faces and bottom share their edges' vertices (its bottom edges are the convex edges
+    grains pass); the other faces meet in concave corners."""
     _check_flat(shape, {"chamber_width": shape.chamber_width, "depth": shape.depth,
                         "partition": shape.partition, "height": shape.z1 - shape.z0})
     xo, d, h = shape.half_width, shape.depth / 2, shape.partition / 2
     z0, z1, zp = shape.z0, shape.z1, shape.z0 + shape.opening
     quads = [_z_face(z0, -xo, xo, -d, d), _x_face(-xo, -d, d, z0, z1), _x_face(xo, -d, d, z0, z1),
-             _y_face(-d, -xo, xo, z0, z1), _y_face(d, -xo, xo, z0, z1),
              _x_face(-h, -d, d, zp, z1), _x_face(h, -d, d, zp, z1), _z_face(zp, -h, h, -d, d)]
-    normals = [(0, 0, 1), (1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (-1, 0, 0), (1, 0, 0),
-               (0, 0, -1)]
+    normals = [(0, 0, 1), (1, 0, 0), (-1, 0, 0), (-1, 0, 0), (1, 0, 0), (0, 0, -1)]
+    if shape.closed_y:
+        quads += [_y_face(-d, -xo, xo, z0, z1), _y_face(d, -xo, xo, z0, z1)]
+        normals += [(0, 1, 0), (0, -1, 0)]
     return _rectangles(quads, normals)
 
 

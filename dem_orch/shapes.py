@@ -309,7 +309,9 @@ class Gate:
 @dataclass(frozen=True)
 class Panel:
     """A rectangular steel plate, the box ``lo``–``hi`` (m): the U-box's gate, standing in
-    the partition's plane; grains stay outside it."""
+    the partition's plane; grains stay outside it. Its top and its ends (normal ±y) stand
+    inside other steel (the partition, the front and back walls), so grains meet only its
+    two large faces and its bottom."""
 
     lo: tuple[float, float, float]
     hi: tuple[float, float, float]
@@ -318,8 +320,9 @@ class Panel:
 
     @property
     def area(self) -> float:
-        """Its two large faces (normal ±x), m²: the ones grains meet."""
-        return 2 * (self.hi[1] - self.lo[1]) * (self.hi[2] - self.lo[2])
+        """The faces grains meet, m²: the two large ones (normal ±x) and the bottom."""
+        dx, dy, dz = (h - lo for lo, h in zip(self.lo, self.hi))
+        return 2 * dy * dz + dx * dy
 
     @property
     def bbox(self) -> Box:
@@ -347,7 +350,9 @@ class UBox:
     """The inside of a U-box: two chambers ``chamber_width`` (x) by ``depth`` (y) either side
     of a partition ``partition`` thick centred on x = 0, on a floor at ``z0``, with walls up
     to ``z1`` (m); the partition's bottom ``opening`` is open. ``thickness`` (m) of steel
-    behind the floor and the outer walls. Lengths m."""
+    behind the floor and the outer walls. ``closed_y`` False: a periodic slice ``depth``
+    deep of a wider box, without front and back walls (the engine's box repeats along y).
+    Lengths m."""
 
     chamber_width: float
     depth: float
@@ -356,6 +361,7 @@ class UBox:
     opening: float
     z0: float
     thickness: float
+    closed_y: bool = True
 
     kind = "ubox"
 
@@ -366,11 +372,12 @@ class UBox:
 
     @property
     def area(self) -> float:
-        """The inner faces, m²: floor, four outer walls, the partition's two faces and its
-        bottom."""
+        """The inner faces, m²: floor, the outer walls (two without front and back), the
+        partition's two faces and its bottom."""
         xo, d, h = self.half_width, self.depth, self.z1 - self.z0
         above = h - self.opening
-        return 2 * xo * d + 2 * d * h + 2 * 2 * xo * h + 2 * d * above + self.partition * d
+        walls = 2 * d * h + (2 * 2 * xo * h if self.closed_y else 0.0)
+        return 2 * xo * d + walls + 2 * d * above + self.partition * d
 
     @property
     def bbox(self) -> Box:
@@ -384,30 +391,40 @@ class UBox:
     @property
     def solids(self) -> tuple[Slab, ...]:
         """Floor, left and right walls spanning the full depth and thickness, front and back
-        between them, the partition above the opening: solids meet only inside the steel or
-        in concave corners, and the partition's bottom edge, the one convex edge grains
-        pass, belongs to one solid."""
+        between them (when closed), the partition above the opening: solids meet only inside
+        the steel or in concave corners, and the partition's bottom edge, the one convex
+        edge grains pass, belongs to one solid."""
+        return self.outer_solids + self.inner_solids
+
+    @property
+    def outer_solids(self) -> tuple[Slab, ...]:
+        """The floor and the outer walls: the solids ``planes`` stand for."""
         t, xo, d = self.thickness, self.half_width, self.depth / 2
-        z0, z1, h = self.z0, self.z1, self.partition / 2
-        return (Slab((-xo - t, -d - t, z0 - t), (xo + t, d + t, z0)),
-                Slab((-xo - t, -d - t, z0), (-xo, d + t, z1)),
-                Slab((xo, -d - t, z0), (xo + t, d + t, z1)),
-                Slab((-xo, d, z0), (xo, d + t, z1)),
-                Slab((-xo, -d - t, z0), (xo, -d, z1)),
-                Slab((-h, -d, z0 + self.opening), (h, d, z1)))
+        z0, z1 = self.z0, self.z1
+        outer = (Slab((-xo - t, -d - t, z0 - t), (xo + t, d + t, z0)),
+                 Slab((-xo - t, -d - t, z0), (-xo, d + t, z1)),
+                 Slab((xo, -d - t, z0), (xo + t, d + t, z1)))
+        if not self.closed_y:
+            return outer
+        return outer + (Slab((-xo, d, z0), (xo, d + t, z1)),
+                        Slab((-xo, -d - t, z0), (xo, -d, z1)))
 
     @property
     def planes(self) -> tuple[Plane, ...]:
-        """The floor and the four outer walls as planes: the box is closed below and around,
-        and its grains stay below the walls' top ``z1`` (the fill is struck off lower), so
-        no grain reaches an edge of those solids (``solids[:5]``)."""
+        """The floor and the outer walls as planes: the box is closed below and around (or
+        repeats along y), and its grains stay below the walls' top ``z1`` (the fill is
+        struck off lower), so no grain reaches an edge of ``outer_solids``."""
         xo, d = self.half_width, self.depth / 2
-        return (Plane("z", self.z0), Plane("x", -xo, xo), Plane("y", -d, d))
+        planes = (Plane("z", self.z0), Plane("x", -xo, xo))
+        return planes + ((Plane("y", -d, d),) if self.closed_y else ())
 
     @property
     def inner_solids(self) -> tuple[Slab, ...]:
-        """The solids that are not ``planes``: the partition, whose bottom edge grains pass."""
-        return self.solids[5:]
+        """The solids that are not ``planes``: the partition, whose bottom edge grains pass.
+        In a periodic slice it reaches past the box's y faces by the steel's thickness, so
+        that no edge of it lies where grains cross the box's face."""
+        h, d = self.partition / 2, self.depth / 2 + (0.0 if self.closed_y else self.thickness)
+        return (Slab((-h, -d, self.z0 + self.opening), (h, d, self.z1)),)
 
 
 Shape = Plate | Frustum | Bars | VFunnel | RectTube | Gate | Panel | UBox

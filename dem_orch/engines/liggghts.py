@@ -192,7 +192,8 @@ class LiggghtsTemplate(EngineTemplate):
     engine = "liggghts"
     LOG = LOG
     alternative = "lammps"
-    SHAPES = frozenset({"plate", "frustum", "bars", "vfunnel", "tube", "gate"})
+    SHAPES = frozenset({"plate", "frustum", "bars", "vfunnel", "tube", "gate", "panel",
+                        "ubox"})
     MOVING_SHAPES = SHAPES
 
     def supports(self, plan, profile) -> None:
@@ -200,6 +201,13 @@ class LiggghtsTemplate(EngineTemplate):
             raise EngineNotFound(f"{profile.describe()} lacks mesh walls (fix "
                                  f"{', '.join(sorted(MESH_WALL_FIXES))}); install "
                                  "LIGGGHTS-PUBLIC 3.8.0 or newer, or run with --engine lammps")
+        if plan.periodic:
+            # Measured: 3.8.0 stops at its first run with "assertion failed
+            # (region_neighbor_list_I.h:165)" once a mesh-walled box repeats along an axis,
+            # the meshes inside the box or not.
+            raise EngineNotFound(f"{profile.describe()} cannot run mesh walls in a periodic "
+                                 f"box (periodic along {plan.periodic}); run this slice with "
+                                 "--engine lammps, or the whole apparatus")
         super().supports(plan, profile)
 
     def contacts(self, model, damping_input=None):

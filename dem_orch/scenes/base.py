@@ -123,6 +123,8 @@ class Plan:
     lost_limit    largest fraction of grains that may leave the box before the run counts as
                   unstable (None: the scene removes grains on purpose)
     script        the scene's stage script, ``templates/scenes/<script>.in.j2``
+    periodic      the axes ("x", "y", "z") along which the box repeats: a slice of a wider
+                  apparatus whose grains leave through one face and enter through the other
     """
 
     box: Box
@@ -133,6 +135,12 @@ class Plan:
     dump_columns: tuple[str, ...]
     lost_limit: float | None
     script: str
+    periodic: str = ""
+
+    @property
+    def boundary(self) -> str:
+        """The engines' ``boundary`` styles: p along a periodic axis, f (fixed) elsewhere."""
+        return " ".join("p" if axis in self.periodic else "f" for axis in "xyz")
 
     def __post_init__(self) -> None:
         names = [s.name for s in self.stages]

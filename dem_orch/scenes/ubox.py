@@ -10,13 +10,16 @@ blockage with the mass the bars hold back. Parameters with defaults from
 
 Geometry. Each chamber is ``chamber_width`` (x) by ``depth`` (y) inside and ``height`` high;
 the chambers stand either side of a partition ``partition_thickness`` thick centred on x = 0,
-whose bottom ``opening_height`` is open. The gate is a plate in the partition's plane closing
-the opening; it is lifted at ``gate_speed`` (the study's 0.08 m/s) until its bottom clears
+whose bottom ``opening_height`` is open. The gate is a plate ``gate_thickness`` thick in the
+partition's plane closing the opening, thinner than the partition so that, lifted, it slides
+inside it: grains touching the partition above the opening do not touch the gate's faces as
+well (coplanar faces of two walls would double those contacts' stiffness, friction and
+cohesion). It is lifted at ``gate_speed`` (the study's 0.08 m/s) until its bottom clears
 the opening by a largest grain, t = 0 being the start of the lift. The bars stand in the
-opening against the gate's downstream face, centred in the depth at ``bar_pitch``. Three bar
-rows, every dimension a parameter: "jsce1" (JSCE/CECS type 1, five Ø10 at 45 mm centres, 35 mm
-clear), "jsce2" (type 2, three Ø13 at 50 mm, 37 mm clear) and "efnarc" (Ø13 at 50 mm
-centres, three in the 200 mm depth: the same row as jsce2). The study follows the Chinese
+opening against the partition's downstream face, centred in the depth at ``bar_pitch``.
+Three bar rows, every dimension a parameter: "jsce1" (JSCE/CECS type 1, five Ø10 at 45 mm
+centres, 35 mm clear), "jsce2" (type 2, three Ø13 at 50 mm, 37 mm clear) and "efnarc" (Ø13 at
+50 mm centres, three in the 200 mm depth: the same row as jsce2). The study follows the Chinese
 procedure and reports the filling height Bh, the CECS/JSCE quantity, whose type 1 obstacle
 is the default.
 
@@ -26,6 +29,14 @@ better filling ability (SCC needs Bh ≥ 320 mm), EFNARC a smaller H1 − H2. A 
 a 680 mm fill is a level in the receiving chamber, not a difference of levels (H1 − H2 would
 be about 180 mm, far outside EFNARC's 0–30 mm for any SCC), so the study's number is compared
 with ``bh``, the receiving chamber's final level H2; H1 and H1 − H2 are reported beside it.
+
+Periodic slice. ``slice_depth`` > 0 runs a slice that deep (y) of the box instead of the whole:
+the engine's box repeats along y, with no front and back walls, and the bar row repeats at its
+pitch (the slice a whole number of pitches, its bars centred in their pitches). Grains leave
+through one face of the slice and enter through the other, as they would between the bars of a
+row much wider than its pitch; what the slice leaves out is the front and back walls' friction
+and cohesion and the wider gaps between the outer bars and those walls. It holds the grains of
+``slice_depth / depth`` of the box, for that fraction of the cost.
 
 Levels. A chamber's level is the median over a grid of cells (``cell_diameters`` largest
 grains square) of the highest grain top (z + r) in each cell, over the cells of the chamber's
@@ -44,7 +55,9 @@ Engines. LAMMPS: the floor and the four outer walls are planes (the box is close
 reaches their edges, so a plane gives a solid's contacts at less cost: a sixth less engine time
 for the small box); the partition above the opening is a block and the gate a block that moves
 up, each a convex steel solid of its own region and wall fix (as the V-funnel's), each bar a
-cylinder. LIGGGHTS has no meshes of the U-box yet and refuses it in one line.
+cylinder; a periodic slice drops the front and back planes. LIGGGHTS: the box, the gate and
+the bars are meshes (``dem_orch.meshes``: the box's and the gate's flat faces exactly, the bars
+as prisms), the gate moved by ``move/mesh``; LIGGGHTS 3.8.0 cannot run a periodic slice.
 """
 
 from __future__ import annotations
@@ -86,12 +99,15 @@ class UBoxScene(Scene):
     standard             "jsce1", "jsce2" or "efnarc": the defaults of the bar row
     chamber_width        inner width (x) of each chamber
     depth                inner depth (y) of both chambers
+    slice_depth          > 0: run a periodic slice this deep of the box (module docstring);
+                         0: the whole box
     height               the chambers' height above the floor
     partition_thickness  the partition between the chambers, centred on x = 0
     opening_height       the open bottom of the partition, closed by the gate
     wall_thickness       the steel behind every outer face (the solids of the region walls)
     bar_count ...        the bar row (STANDARDS), centred in the depth
     gate_speed           the gate's lift speed
+    gate_thickness       the gate, < partition_thickness: it slides inside the partition
     fill_level           the strike-off height in the first chamber (default: its top)
     cell_diameters       the height map's cell, in largest grains
     blockage_share       below this share of the fill's mass in the receiving chamber at
@@ -103,6 +119,7 @@ class UBoxScene(Scene):
     standard: str
     chamber_width: float
     depth: float
+    slice_depth: float
     height: float
     partition_thickness: float
     opening_height: float
@@ -111,6 +128,7 @@ class UBoxScene(Scene):
     bar_diameter: float
     bar_pitch: float
     gate_speed: float
+    gate_thickness: float
     insert_packing: float
     settled_packing: float
     overfill: float
@@ -157,7 +175,7 @@ class UBoxScene(Scene):
             raise bad("standard", " or ".join(f'"{k}"' for k in STANDARDS))
         require_positive(self, [f.name for f in fields(self)
                                 if f.name not in ("name", "standard", "bar_count",
-                                                  "curve_times")])
+                                                  "curve_times", "slice_depth")])
         require_times(self, "curve_times")
         if type(self.bar_count) is not int or self.bar_count < 0:
             raise bad("bar_count", "a whole number >= 0")
@@ -173,6 +191,19 @@ class UBoxScene(Scene):
         if self.bar_count > 1 and self.bar_pitch <= self.bar_diameter:
             raise bad("bar_pitch", f"> bar_diameter ({self.bar_diameter:g} m): bars must not "
                       "touch")
+        if not (math.isfinite(self.slice_depth) and 0 <= self.slice_depth <= self.depth):
+            raise bad("slice_depth", f"0 (the whole box) or > 0 and <= depth ({self.depth:g} "
+                      "m)")
+        if self.slice_depth:
+            pitches = self.slice_depth / self.bar_pitch
+            if self.bar_count < 2 or abs(pitches - round(pitches)) > 1e-6:
+                raise InputError(f"scene {self.name}: a periodic slice of "
+                                 f"{1e3 * self.slice_depth:g} mm must hold whole bar pitches "
+                                 f"({1e3 * self.bar_pitch:g} mm) of a row of two or more "
+                                 f"bars; use slice_depth = k × {self.bar_pitch:g} or 0")
+        if self.gate_thickness >= self.partition_thickness:
+            raise bad("gate_thickness", f"< partition_thickness ({self.partition_thickness:g} "
+                      "m): the lifted gate slides inside the partition")
         if self.fill_level > self.height:
             raise InputError(f"scene {self.name}: the chamber is {self.height:g} m high and "
                              f"cannot hold a fill to fill_level = {self.fill_level:g} m; use "
@@ -190,6 +221,11 @@ class UBoxScene(Scene):
 
     # --- geometry ---
     @property
+    def run_depth(self) -> float:
+        """The depth (m, y) the engine models: the slice's, or the whole box's."""
+        return self.slice_depth or self.depth
+
+    @property
     def bar_span(self) -> float:
         """Depth (m) the bar row takes, outer face to outer face."""
         return (self.bar_count - 1) * self.bar_pitch + self.bar_diameter
@@ -204,19 +240,24 @@ class UBoxScene(Scene):
         return (-h - w, -h) if which == 1 else (h, h + w)
 
     def bars(self, z0: float) -> Bars | None:
-        """The bar row from the floor ``z0`` (m) to the opening's top, against the gate's
-        downstream face (None without bars)."""
+        """The bar row from the floor ``z0`` (m) to the opening's top, against the
+        partition's downstream face (None without bars); in a periodic slice, the bars of
+        its pitches."""
         if not self.bar_count:
             return None
         r = self.bar_diameter / 2
         x = self.half_partition + r
-        first = -(self.bar_count - 1) * self.bar_pitch / 2
-        centres = tuple((x, first + k * self.bar_pitch) for k in range(self.bar_count))
+        count = round(self.slice_depth / self.bar_pitch) if self.slice_depth else self.bar_count
+        first = -(count - 1) * self.bar_pitch / 2
+        centres = tuple((x, first + k * self.bar_pitch) for k in range(count))
         return Bars(centres, r, z0, z0 + self.opening_height)
 
     def clear_gap(self) -> float:
         """The clear gap (m) between neighbouring bars, or between the row and the front and
-        back walls when there is one bar (or none: the opening's depth)."""
+        back walls when there is one bar (or none: the opening's depth); in a periodic slice,
+        between a bar and its neighbour's image."""
+        if self.slice_depth:
+            return self.bar_pitch - self.bar_diameter
         if self.bar_count == 0:
             return self.depth
         if self.bar_count == 1:
@@ -255,12 +296,12 @@ class UBoxScene(Scene):
         least one largest grain high, centred on x = 0), the x offset (m) that moves it into
         the chamber, and the solid volume (m³) to place."""
         z0 = self.z_floor(psd)
-        area = self.chamber_width * self.depth
+        area = self.chamber_width * self.run_depth
         solid = area * self.fill_level * self.settled_packing * self.overfill
         top = z0 + max(solid / self.insert_packing / area, self.height + psd.d_max)
         w = self.chamber_width / 2
         lo, hi = self.chamber_x(1)
-        return SlotColumn(((z0, top, w, w),), self.depth), (lo + hi) / 2, solid
+        return SlotColumn(((z0, top, w, w),), self.run_depth), (lo + hi) / 2, solid
 
     def gate_travel(self, psd: SizeDistribution) -> float:
         """How far (m) the gate is lifted: its bottom clears the opening by a largest
@@ -278,14 +319,15 @@ class UBoxScene(Scene):
         are the filling collar, with nothing left to hold after the strike-off."""
         z0 = self.z_floor(psd)
         column, _, _ = self.filling_column(psd)
-        h = self.half_partition
-        box = UBox(self.chamber_width, self.depth, max(column.z_top, z0 + self.height),
-                   self.partition_thickness, self.opening_height, z0, self.wall_thickness)
+        box = UBox(self.chamber_width, self.run_depth, max(column.z_top, z0 + self.height),
+                   self.partition_thickness, self.opening_height, z0, self.wall_thickness,
+                   closed_y=not self.slice_depth)
         travel = self.gate_travel(psd)
         # In the partition's plane, reaching into its steel above the opening by the lift's
-        # travel, so no gap opens between gate and partition while it rises.
-        gate = Panel((-h, -self.depth / 2, z0), (h, self.depth / 2,
-                                                  z0 + self.opening_height + travel))
+        # travel, so no gap opens between gate and partition while it rises; its faces stand
+        # back from the partition's, so grains above the opening touch the partition only.
+        g, d = self.gate_thickness / 2, self.run_depth / 2
+        gate = Panel((-g, -d, z0), (g, d, z0 + self.opening_height + travel))
         lift = Motion("flow", (0.0, 0.0, self.gate_speed), travel / self.gate_speed)
         walls = [Wall("box", box), Wall("gate", gate, lift)]
         bars = self.bars(z0)
@@ -306,10 +348,11 @@ class UBoxScene(Scene):
 
     def box(self, psd: SizeDistribution, column_top: float) -> tuple[tuple, tuple]:
         """Lowest and highest corner (m): the chambers and their steel with a largest grain
-        of room, from z = 0 (a grain below the floor) to above the collar."""
+        of room, from z = 0 (a grain below the floor) to above the collar; along y a
+        periodic slice's own depth."""
         d, t = psd.d_max, self.wall_thickness
         x = self.half_partition + self.chamber_width + t + d
-        y = self.depth / 2 + t + d
+        y = self.slice_depth / 2 if self.slice_depth else self.depth / 2 + t + d
         return (-x, -y, 0.0), (x, y, max(column_top, self.z_floor(psd) + self.height) + d)
 
     def plan(self, model) -> Plan:
@@ -322,7 +365,8 @@ class UBoxScene(Scene):
         from .slump import LOST_FRACTION_LIMIT
         return Plan(box=self.box(psd, column.z_top), packing=packing, walls=self.walls(psd),
                     stages=self.stages(psd), t0_stage="flow", dump_columns=DUMP_COLUMNS,
-                    lost_limit=LOST_FRACTION_LIMIT, script=self.script)
+                    lost_limit=LOST_FRACTION_LIMIT, script=self.script,
+                    periodic="y" if self.slice_depth else "")
 
     def drop_height(self, model) -> float:
         """The loose fill compacts from insert_packing to settled_packing: its top falls from
@@ -333,9 +377,10 @@ class UBoxScene(Scene):
     def analysis(self, model, plan: Plan) -> "UBoxAnalysis":
         z0 = self.z_floor(model.psd)
         return UBoxAnalysis(z_floor=z0, chambers=(self.chamber_x(1), self.chamber_x(2)),
-                            depth=self.depth, cell=self.cell_diameters * model.psd.d_max,
+                            depth=self.run_depth,
+                            cell=self.cell_diameters * model.psd.d_max,
                             density=model.case.glass.density,
-                            fill_volume=self.chamber_width * self.depth * self.fill_level,
+                            fill_volume=self.chamber_width * self.run_depth * self.fill_level,
                             blockage_share=self.blockage_share)
 
     def as_dict(self) -> dict:
@@ -359,11 +404,12 @@ class UBoxScene(Scene):
 
 
 SECTIONS = {
-    "geometry": {"chamber_width": "chamber_width", "depth": "depth", "height": "height",
+    "geometry": {"chamber_width": "chamber_width", "depth": "depth",
+                 "slice_depth": "slice_depth", "height": "height",
                  "partition_thickness": "partition_thickness",
                  "opening_height": "opening_height", "wall_thickness": "wall_thickness"},
     "bars": {"min_gap_ratio": "min_gap_ratio"},
-    "gate": {"speed": "gate_speed"},
+    "gate": {"speed": "gate_speed", "thickness": "gate_thickness"},
     "filling": {"insert_packing": "insert_packing", "settled_packing": "settled_packing",
                 "overfill": "overfill", "min_time": "fill_min_time",
                 "max_time": "fill_max_time", "settle_after_strike": "settle_after_strike"},

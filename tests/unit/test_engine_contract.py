@@ -319,18 +319,8 @@ class Sphere:
         return (-r, -r, -r), (r, r, r)
 
 
-def test_every_scene_runs_on_some_engine_and_every_engine_runs_most():
-    assert {s for _, s in PAIRS} == set(SCENES)
-    assert {s for e, s in REFUSED} <= {"ubox", "ubox_small"}
-
-
-@pytest.mark.parametrize("engine, scene", REFUSED, ids=[f"{e}-{s}" for e, s in REFUSED])
-def test_a_scene_an_engine_has_no_walls_for_is_refused_naming_the_other(engine, scene):
-    with pytest.raises(EngineNotFound) as err:
-        template(engine).supports(_plan(scene), profile(engine))
-    message = str(err.value)
-    assert "has no" in message and f"--engine {OTHER[engine]}" in message
-    assert "\n" not in message
+def test_every_engine_builds_every_scene():
+    assert not REFUSED, REFUSED
 
 
 @pytest.mark.parametrize("engine, scene", PAIRS, ids=[f"{e}-{s}" for e, s in PAIRS])

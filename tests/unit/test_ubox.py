@@ -57,6 +57,10 @@ def test_jsce_type_1_by_default_and_the_other_rows_as_variants():
     ({"fill_level": 0.1}, ["fill_level = 0.1", "> opening_height"]),
     ({"gate_speed": 0.0}, ["gate_speed = 0.0", "positive"]),
     ({"depth": "wide"}, ["depth = 'wide'", "positive"]),
+    ({"gate_thickness": 0.010}, ["gate_thickness = 0.01", "< partition_thickness"]),
+    ({"slice_depth": 0.25}, ["slice_depth = 0.25", "<= depth (0.2 m)"]),
+    ({"slice_depth": 0.05}, ["periodic slice of 50 mm", "whole bar pitches (45 mm)"]),
+    ({"slice_depth": 0.045, "bar_count": 1}, ["two or more bars"]),
 ])
 def test_impossible_boxes_are_refused_in_one_line(override, words):
     with pytest.raises(InputError) as err:
@@ -108,6 +112,7 @@ def test_the_solids_leave_both_chambers_and_the_opening_free():
 
 
 @pytest.mark.parametrize("shape", [UBox(0.14, 0.2, 0.68, 0.01, 0.19, 0.02, 0.01),
+                                   UBox(0.14, 0.045, 0.68, 0.01, 0.19, 0.02, 0.01, False),
                                    Panel((-0.005, -0.1, 0.02), (0.005, 0.1, 0.23))])
 def test_flat_walls_mesh_to_their_analytic_area(shape, tmp_path):
     path = meshes.mesh_shape(shape, 0.02, tmp_path)
@@ -115,14 +120,16 @@ def test_flat_walls_mesh_to_their_analytic_area(shape, tmp_path):
     assert report.area == pytest.approx(shape.area, rel=1e-9)
 
 
-def _case(scene="ubox_small", engine="lammps"):
+def _case(scene="ubox_small", engine="lammps", fidelity=None):
     m = load_materials()
     cap = CAPABILITIES[engine][0][1] if engine == "lammps" else replace(
-        CAPABILITIES["liggghts"][-1][1], mesh_walls=True)
+        CAPABILITIES["liggghts"][-1][1], cohesion=("sjkr",), rolling=("epsd2",),
+        mesh_walls=True)
     prof = EngineProfile(engine, f"/usr/bin/{'lmp' if engine == 'lammps' else engine}",
                          "29 Sep 2021 - Update 2" if engine == "lammps" else
                          "LIGGGHTS-PUBLIC 3.8.0", None, {}, cap)
-    return Case(mix=load_mix("B1"), scene=load_scene(scene), fidelity=load_preset("test"),
+    scene = load_scene(scene) if isinstance(scene, str) else scene
+    return Case(mix=load_mix("B1"), scene=scene, fidelity=fidelity or load_preset("test"),
                 profile=prof, glass=m["glass"], steel=m["steel"], psd=load_psd(), seed=1)
 
 
@@ -151,7 +158,7 @@ def test_the_plan_fills_the_first_chamber_and_lifts_the_gate_clear(planned):
     lo, hi = s.chamber_x(1)
     assert np.all(x - r >= lo) and np.all(x + r <= hi)
     assert np.all(plan.packing.positions[:, 2] - r >= z0)
-    # The bars stand in the opening against the gate's downstream face.
+    # The bars stand in the opening against the partition's downstream face.
     bars = plan.walls[2].shape
     assert bars.centres[0][0] == pytest.approx(s.half_partition + s.bar_diameter / 2)
     assert (bars.z0, bars.z1) == pytest.approx((z0, z0 + s.opening_height))
@@ -195,11 +202,89 @@ def test_a_removed_box_unfixes_each_plane_and_solid_it_made(planned, mesh_cache)
     assert text.index("unfix           box_") > text.rindex("fix             box_")
 
 
-def test_liggghts_refuses_the_u_box_in_one_line(planned):
+def test_the_lifted_gate_slides_inside_the_partition(planned):
+    # Coplanar faces of the gate and the partition would each push a grain touching the
+    # partition above the opening: twice the contact's stiffness, friction and cohesion.
     c, model, plan = planned
+    gate = plan.walls[1].shape.moved(c.scene.gate_travel(model.psd))
+    (partition,) = plan.walls[0].shape.inner_solids
+    assert partition.lo[0] < gate.lo[0] < gate.hi[0] < partition.hi[0]
+    assert gate.lo[2] >= partition.lo[2]            # lifted clear: wholly inside it
+    assert plan.walls[1].shape.hi[2] > partition.lo[2]  # closed: no gap below the partition
+
+
+def test_liggghts_meshes_every_wall_and_moves_the_gate(mesh_cache):
     lig = _case(engine="liggghts")
-    with pytest.raises(EngineNotFound, match="has no ubox walls .*--engine lammps"):
+    model = lig.resolve()
+    plan = lig.scene.plan(model)
+    lig.template.supports(plan, lig.profile)
+    deck = lig.template.render(plan, model, {"pp": 0.1, "pw": 0.1}, None, mesh_cache)
+    text = deck.text
+    for name in ("box", "gate", "bars"):
+        assert f"fix             {name} all mesh/surface file wall-{name}.stl" in text
+        assert f"wall-{name}.stl" in deck.files
+    assert "meshes box gate bars" in text
+    assert "move/mesh mesh gate linear/variable" in text
+    # The gate's mesh: both large faces and the bottom grains pass under, 2 triangles each.
+    gate = plan.walls[1].shape
+    path = meshes.mesh_shape(gate, 0.01, mesh_cache, "gate")
+    report = meshes.check_stl(path, gate.area, gate.bbox)
+    assert report.triangles == 6
+
+
+# --- a periodic slice ------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def sliced():
+    # The standard box's interior bar pitch, 300 mm high to keep the packing small.
+    scene = load_scene("ubox", slice_depth=0.045, height=0.3)
+    c = _case(scene, fidelity=load_preset("test").replace(size_scale=1.75))
+    model = c.resolve()
+    return c, model, scene.plan(model)
+
+
+def test_a_slice_repeats_along_y_with_one_bar_a_pitch_and_no_front_or_back(sliced):
+    c, model, plan = sliced
+    s = c.scene
+    assert plan.periodic == "y" and plan.boundary == "f p f"
+    (lo, hi) = plan.box
+    assert (lo[1], hi[1]) == pytest.approx((-0.0225, 0.0225))
+    box, gate, bars = (w.shape for w in plan.walls)
+    assert not box.closed_y and box.depth == pytest.approx(0.045)
+    assert [p.axis for p in box.planes] == ["z", "x"]
+    # The partition runs through the box's y faces: no edge of it where grains cross them.
+    (partition,) = box.inner_solids
+    assert partition.lo[1] < lo[1] and partition.hi[1] > hi[1]
+    # One bar in the middle of its pitch: its gaps to its images are the row's 35 mm.
+    assert bars.centres == (pytest.approx((s.half_partition + 0.005, 0.0)),)
+    assert s.clear_gap() == pytest.approx(0.035)
+    assert (gate.lo[1], gate.hi[1]) == pytest.approx((-0.0225, 0.0225))
+    # The fill is the slice's share of the box's: every grain inside the slice, clear of
+    # the faces it repeats across (no grain overlaps another's image).
+    y, r = plan.packing.positions[:, 1], plan.packing.radii
+    assert np.all(np.abs(y) + r <= 0.0225 + 1e-12)
+    whole = load_scene("ubox", height=0.3)
+    assert s.filling_column(model.psd)[2] == pytest.approx(
+        whole.filling_column(model.psd)[2] * 0.045 / 0.2)
+    assert c.scene.analysis(model, plan).depth == pytest.approx(0.045)
+
+
+def test_lammps_renders_the_slice_periodic_and_the_whole_box_closed(sliced, planned,
+                                                                  mesh_cache):
+    c, model, plan = sliced
+    text = c.template.render(plan, model, {"pp": 0.1, "pw": 0.1}, None).text
+    assert "boundary        f p f" in text and "yplane" not in text
+    c, model, plan = planned
+    text = c.template.render(plan, model, {"pp": 0.1, "pw": 0.1}, None).text
+    assert "boundary        f f f" in text and "yplane" in text
+
+
+def test_liggghts_refuses_a_slice_in_one_line(sliced):
+    _, _, plan = sliced
+    lig = _case(engine="liggghts")
+    with pytest.raises(EngineNotFound, match="periodic box .*--engine lammps") as err:
         lig.template.supports(plan, lig.profile)
+    assert "\n" not in str(err.value)
 
 
 # --- levels -----------------------------------------------------------------------------
