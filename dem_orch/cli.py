@@ -688,6 +688,82 @@ def meshes(scene, preset, mesh_size):
                    f"  {paths[w.name]}")
 
 
+def _duration(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 600 else f"{seconds / 60:.0f} min"
+
+
+@cli.command()
+@click.option("--scene", "scenes", default="all", show_default=True,
+              help="scene names, comma-separated, or all")
+@click.option("--engine", default="lammps", show_default=True, help="engine name")
+@click.option("--record", "record_dirs", multiple=True, type=click.Path(path_type=Path),
+              help="measure this finished run and keep it as its scene's reference in "
+                   "cases/costs.json (repeatable)")
+@click.option("--check", "check_dirs", multiple=True, type=click.Path(path_type=Path),
+              help="predict this finished run from its scene's reference and print the "
+                   "prediction beside what it measured (repeatable)")
+def cost(scenes, engine, record_dirs, check_dirs):
+    """Grains and engine time (one core) each scene's presets will take, scaled from one
+    measured run of that scene on the engine (dem_orch/cost.py says how)."""
+    import pandas as pd
+
+    from . import cost as cm
+    from .errors import InputError
+    from .fidelity import Fidelity, load_presets
+    from .mixes import load_psd
+    from .scenes import available, load_scene
+    if record_dirs:
+        kept = cm.record([cm.measure(d) for d in record_dirs])
+        click.echo(f"{cm.COSTS.name}: {len(kept)} measured runs")
+    refs = cm.load()
+    if check_dirs:
+        rows = []
+        for d in check_dirs:
+            got = cm.measure(d)
+            ref = cm.reference_for(refs, got.scene, got.engine)
+            if ref is None:
+                raise InputError(f"{d}: no measured run of scene {got.scene} on {got.engine} "
+                                 "to predict it from; record one with dem-run cost --record")
+            fid = Fidelity("run", got.size_scale, got.shear_modulus, got.dt_fraction, 0.05)
+            pr = cm.predict(ref, fid)
+            rows.append({"run": got.run, "from": f"×{ref.size_scale:g} {ref.run[:40]}",
+                         "grains": f"{pr.grains_placed:,} / {got.grains_placed:,}",
+                         "dt": f"{pr.dt / got.dt:.3f}",
+                         "particle-steps": f"{pr.particle_steps / got.particle_steps:.3f}",
+                         "engine time": f"{pr.engine_time:.0f} / {got.engine_time:.0f} s",
+                         "ratio": f"{pr.engine_time / got.engine_time:.2f}"})
+        click.echo("predicted / measured:")
+        click.echo(_shown(pd.DataFrame(rows)))
+        return
+    names = list(available()) if scenes == "all" else [s.strip() for s in scenes.split(",")]
+    d_max = load_psd().d_max
+    rows = []
+    for name in names:
+        scene = load_scene(name)
+        refs_here = [r for r in refs if r.scene == name and r.engine.split("-")[0] == engine]
+        ref = refs_here[-1] if refs_here else None
+        limit = getattr(scene, "largest_size_scale", None)
+        for preset, fid in load_presets(scene=name).items():
+            row = {"scene": name, "preset": preset, "size": f"×{fid.size_scale:g}"}
+            if limit is not None and fid.size_scale > limit(d_max) * (1 + 1e-9):
+                rows.append(row | {"grains": "refused: grains too coarse for the scene"})
+                continue
+            if ref is None:
+                rows.append(row | {"grains": f"no measured {engine} run"})
+                continue
+            pr = cm.predict(ref, fid)
+            rows.append(row | {"grains": f"{pr.grains_placed:,} → {pr.grains:,}",
+                               "dt": f"{pr.dt:.2e} s",
+                               "particle-steps": f"{pr.particle_steps:.2e}",
+                               "engine time": _duration(pr.engine_time),
+                               "from": f"×{ref.size_scale:g}, {ref.engine_time:.0f} s, "
+                                       f"{1e6 * ref.cost_per_particle_step:.2f} µs"})
+    click.echo(f"{engine}, one core; grains placed → after the strike-off; scaled from the "
+               "measured run in the last column (its size scale, engine time and cost per "
+               "particle-step):")
+    click.echo(_shown(pd.DataFrame(rows)))
+
+
 def _knobs(p) -> str:
     return (f"size ×{p.size_scale:g}, G {p.shear_modulus:.3g} Pa, dt {p.dt_fraction:g} T_R, "
             f"frames every {p.dump_interval:g} s")

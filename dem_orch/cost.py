@@ -1,0 +1,175 @@
+"""What a run will cost, before it runs: grains, steps and engine time predicted for a scene at
+a fidelity from one measured run of that scene on that engine.
+
+A measured run (:func:`measure`) gives, per stage, its simulated length (s) and its
+particle-steps (Σ grains × steps, from the engine's thermo rows, so that a stage whose grain
+count changes, as the V-funnel's discharge, counts at its own sizes), and the engine's time
+per particle-step. A prediction (:func:`predict`) keeps the stages' simulated lengths and the
+cost per particle-step, and scales the rest with the fidelity:
+
+- grains ∝ s⁻³ at size scale s: a scene fills a given solid volume, whatever the grains;
+- the timestep ∝ s·f·√(1/G), f the fraction of the Rayleigh time T_R = πR√(ρ/G)/(0.1631ν +
+  0.8766) of the smallest sphere (R ∝ s) and G the model shear modulus;
+- particle-steps ∝ grains / timestep, so the engine time ∝ s⁻⁴ / f · √G.
+
+What this leaves out, and what the check against measured runs (``dem-run cost --check``)
+measures: stages that end on a rule (at rest, drained) last as long as the grains take, which
+moves somewhat with the grains' size; the cost per particle-step moves with the share of
+grains at a wall (larger at coarse sizes) and with the neighbour lists' skin; MPI ranks are
+not modelled (one core).
+
+The measured runs are kept in ``cases/costs.json``, each with its run's name, written by
+``dem-run cost --record RUN_DIR...``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from .engines import template
+from .errors import InputError
+from .fidelity import Fidelity
+from .paths import CASES
+
+#: the measured runs the predictions start from
+COSTS = CASES / "costs.json"
+
+
+@dataclass(frozen=True)
+class RunCost:
+    """One measured run: its scene, engine build and fidelity numbers; grains placed and at
+    the first stage after the strike-off; the timestep (s); per stage, simulated length (s)
+    and particle-steps; the engine's wall time (s)."""
+
+    run: str
+    scene: str
+    engine: str
+    size_scale: float
+    shear_modulus: float
+    dt_fraction: float
+    dt: float
+    grains_placed: int
+    grains: int
+    stages: dict[str, dict[str, float]] = field(default_factory=dict)
+    engine_time: float = 0.0
+
+    @property
+    def particle_steps(self) -> float:
+        return sum(s["particle_steps"] for s in self.stages.values())
+
+    @property
+    def cost_per_particle_step(self) -> float:
+        """Engine time per particle-step, s."""
+        return self.engine_time / self.particle_steps
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """Grains placed and after the strike-off, timestep (s), particle-steps and engine time
+    (s) of a scene at a fidelity, and the measured run it was scaled from."""
+
+    grains_placed: int
+    grains: int
+    dt: float
+    particle_steps: float
+    engine_time: float
+    reference: RunCost
+
+
+def _read_json(path: Path, what: str) -> dict:
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path.parent}: no {path.name}; {what}") from None
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{path}: unreadable ({exc}); {what}") from None
+
+
+def measure(run_dir: Path) -> RunCost:
+    """The cost of a finished run, from its ``state.json``, ``metrics.json``, ``stages.json``
+    and engine log (InputError naming the file if one is missing or damaged)."""
+    run_dir = Path(run_dir)
+    need = "give the directory of a finished run"
+    state = _read_json(run_dir / "state.json", need)
+    metrics = _read_json(run_dir / "metrics.json", need)
+    stages = _read_json(run_dir / "stages.json", need)
+    try:
+        engine = metrics["engine_key"].split("-")[0]
+        tpl = template(engine)
+        log = (run_dir / tpl.LOG).read_text(errors="replace")
+        rows = [r for r in map(tpl.thermo_row, log.splitlines()) if r]
+        dt, fid = float(metrics["dt"]), state["fidelity"]
+        per_stage = {}
+        for name, span in stages.items():
+            start, end = int(span["start"]), int(span["end"])
+            # The segments between consecutive thermo rows (in the log's order) inside the
+            # stage, each at its first row's grain count. A run's first row repeats the
+            # step of the last one before it, with the grains a strike-off left: a segment
+            # of no steps. A resumed run goes back to its restart's step: the steps between
+            # that and the kill were run twice, and count twice, as they do in engine time.
+            inside = [(s, n) for s, _, n, _, _ in rows if start <= s <= end]
+            steps = sum((s1 - s0) * n0 for (s0, n0), (s1, _) in zip(inside, inside[1:])
+                        if s1 > s0)
+            per_stage[name] = {"time": (end - start) * dt, "particle_steps": float(steps)}
+        return RunCost(run=run_dir.name, scene=state["scene"]["name"],
+                       engine=metrics["engine_key"], size_scale=float(fid["size_scale"]),
+                       shear_modulus=float(fid["shear_modulus"]),
+                       dt_fraction=float(fid["dt_fraction"]), dt=dt,
+                       grains_placed=int(metrics["particles_placed"]),
+                       grains=int(metrics["particles"]), stages=per_stage,
+                       engine_time=float(metrics["engine_time"]))
+    except FileNotFoundError as exc:
+        raise InputError(f"{run_dir}: no engine log {Path(exc.filename).name}; {need}") from None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(f"{run_dir}: a finished run's record lacks {exc}; {need}") from None
+
+
+def predict(ref: RunCost, fidelity: Fidelity) -> Prediction:
+    """``ref``'s scene on its engine at ``fidelity`` (module docstring)."""
+    grains = (ref.size_scale / fidelity.size_scale) ** 3
+    dt = (ref.dt * fidelity.size_scale / ref.size_scale * fidelity.dt_fraction / ref.dt_fraction
+          * math.sqrt(ref.shear_modulus / fidelity.shear_modulus))
+    steps = ref.particle_steps * grains * ref.dt / dt
+    return Prediction(round(ref.grains_placed * grains), round(ref.grains * grains), dt, steps,
+                      steps * ref.cost_per_particle_step, ref)
+
+
+def load(path: Path | None = None) -> list[RunCost]:
+    """The measured runs of ``path`` (default ``cases/costs.json``; none if it does not
+    exist)."""
+    path = Path(path or COSTS)
+    if not path.exists():
+        return []
+    data = _read_json(path, "write it again with dem-run cost --record")
+    try:
+        return [RunCost(**row) for row in data["runs"]]
+    except (KeyError, TypeError) as exc:
+        raise InputError(f"{path}: malformed ({exc}); write it again with dem-run cost "
+                         "--record") from None
+
+
+def record(runs: list[RunCost], path: Path | None = None) -> list[RunCost]:
+    """Add ``runs`` to the file at ``path`` (default ``cases/costs.json``), each replacing a
+    kept run of its scene and engine build; returns what the file now holds."""
+    path = Path(path or COSTS)
+    new = {(r.scene, r.engine) for r in runs}
+    kept = [r for r in load(path) if (r.scene, r.engine) not in new] + list(runs)
+    kept.sort(key=lambda r: (r.scene, r.engine))
+    text = json.dumps({"runs": [asdict(r) for r in kept]}, indent=1) + "\n"
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+    return kept
+
+
+def reference_for(runs: list[RunCost], scene: str, engine: str) -> RunCost | None:
+    """The measured run of ``scene`` on the engine build ``engine`` (a key such as
+    lammps-20210929u2), or of that engine family's newest build measured."""
+    same = [r for r in runs if r.scene == scene]
+    exact = [r for r in same if r.engine == engine]
+    family = [r for r in same if r.engine.split("-")[0] == engine.split("-")[0]]
+    found = exact or family
+    return found[-1] if found else None

@@ -1,0 +1,111 @@
+"""The cost model on synthetic runs whose particle-steps are known, its scaling with the
+fidelity, the file of measured runs, and the command's refusals."""
+
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from dem_orch import cost as cm
+from dem_orch.cli import cli
+from dem_orch.errors import InputError
+from dem_orch.fidelity import Fidelity
+
+
+def _run(tmp_path, name="ubox_small-B1-test-s1-lammps-x", scale=2.0, dt=1e-4, engine=7.0):
+    """A finished run: 100 grains filled over steps 0–1000, 80 from the strike-off (step
+    1000) to 1500, then 80 flowing to step 3500 with 20 leaving at step 3000."""
+    d = tmp_path / name
+    d.mkdir()
+    (d / "state.json").write_text(json.dumps({
+        "scene": {"name": "ubox_small"},
+        "fidelity": {"size_scale": scale, "shear_modulus": 1e7, "dt_fraction": 0.45}}))
+    (d / "metrics.json").write_text(json.dumps({
+        "engine_key": "lammps-20210929u2", "dt": dt, "particles_placed": 100,
+        "particles": 80, "engine_time": engine}))
+    (d / "stages.json").write_text(json.dumps({
+        "fill": {"start": 0, "end": 1000}, "strike": {"start": 1000, "end": 1500},
+        "flow": {"start": 1500, "end": 3500}}))
+    rows = ([(s, 100) for s in range(0, 1001, 500)] + [(1000, 80), (1500, 80)]
+            + [(1500, 80), (2000, 80), (3000, 80), (3000, 60), (3500, 60)])
+    lines = ["Step v_tsim Atoms c_ke v_vrms"] + [f"{s} {s * dt:.6g} {n} 0.1 0.2"
+                                                 for s, n in rows]
+    (d / "log.lammps").write_text("\n".join(["LAMMPS (29 Sep 2021)", *lines, "Total wall"]))
+    return d
+
+
+def test_a_run_is_measured_stage_by_stage_in_particle_steps(tmp_path):
+    got = cm.measure(_run(tmp_path))
+    assert got.stages["fill"] == {"time": pytest.approx(0.1), "particle_steps": 100 * 1000}
+    assert got.stages["strike"]["particle_steps"] == 80 * 500
+    # 1500 steps at 80 grains, then 500 at 60 after 20 left.
+    assert got.stages["flow"]["particle_steps"] == 80 * 1500 + 60 * 500
+    assert got.particle_steps == 100_000 + 40_000 + 150_000
+    assert got.cost_per_particle_step == pytest.approx(7.0 / 290_000)
+    assert (got.grains_placed, got.grains, got.scene) == (100, 80, "ubox_small")
+
+
+def test_a_run_predicts_itself_and_halving_the_grains_size_costs_sixteen_times(tmp_path):
+    ref = cm.measure(_run(tmp_path))
+    same = cm.predict(ref, Fidelity("x", 2.0, 1e7, 0.45, 0.05))
+    assert same.engine_time == pytest.approx(7.0) and same.grains == 80
+    half = cm.predict(ref, Fidelity("x", 1.0, 1e7, 0.45, 0.05))
+    # 8 times the grains at half the timestep.
+    assert (half.grains_placed, half.grains) == (800, 640)
+    assert half.dt == pytest.approx(0.5e-4)
+    assert half.engine_time == pytest.approx(16 * 7.0)
+    # Four times stiffer grains: half the Rayleigh time; a third larger fraction of it.
+    stiff = cm.predict(ref, Fidelity("x", 2.0, 4e7, 0.6, 0.05))
+    assert stiff.dt == pytest.approx(1e-4 / 2 * 0.6 / 0.45)
+
+
+def test_the_file_keeps_one_run_per_scene_and_build(tmp_path):
+    path = tmp_path / "costs.json"
+    assert cm.load(path) == []
+    a = cm.measure(_run(tmp_path, "a"))
+    b = cm.measure(_run(tmp_path, "b", engine=9.0))
+    cm.record([a], path)
+    kept = cm.record([b], path)
+    assert [r.run for r in kept] == ["b"] and cm.load(path) == kept
+    assert cm.reference_for(kept, "ubox_small", "lammps-20250722u4").run == "b"
+    assert cm.reference_for(kept, "ubox_small", "liggghts-3.8.0") is None
+    path.write_text("{not json")
+    with pytest.raises(InputError, match="costs.json: unreadable"):
+        cm.load(path)
+
+
+@pytest.mark.parametrize("damage", ["metrics.json", "stages.json", "log.lammps"])
+def test_a_run_without_its_records_is_refused_naming_the_file(tmp_path, damage):
+    d = _run(tmp_path)
+    (d / damage).unlink()
+    with pytest.raises(InputError, match=damage.replace(".", r"\.")):
+        cm.measure(d)
+
+
+def test_the_command_checks_a_run_against_its_reference(tmp_path, monkeypatch):
+    monkeypatch.setattr(cm, "COSTS", tmp_path / "costs.json")
+    ref, finer = _run(tmp_path, "ref"), _run(tmp_path, "finer", scale=1.0, dt=0.5e-4,
+                                                engine=100.0)
+    runner = CliRunner()
+    result = runner.invoke(cli, ["cost", "--record", str(ref), "--check", str(finer)])
+    assert result.exit_code == 0, result.output
+    # The synthetic finer run has the reference's particle-steps, not 16 times them.
+    assert "112 / 100 s" in result.output and "1.12" in result.output
+    result = runner.invoke(cli, ["cost", "--scene", "ubox_small,ubox"])
+    assert result.exit_code == 0, result.output
+    lines = result.output.splitlines()
+    (small_real,) = [ln for ln in lines if ln.split()[:2] == ["ubox_small", "real"]]
+    # Real sizes at the real preset's 0.3 T_R: 16 × 7 s, and 0.45 / 0.3 as many steps.
+    assert "800 → 640" in small_real and "168 s" in small_real
+    # The standard box has no measured run here, and its bars refuse the test preset's ×2.
+    (box_test,) = [ln for ln in lines if ln.split()[:2] == ["ubox", "test"]]
+    assert "refused: grains too coarse" in box_test
+    (box_default,) = [ln for ln in lines if ln.split()[:2] == ["ubox", "default"]]
+    assert "no measured lammps run" in box_default
+
+
+def test_checking_a_run_of_a_scene_never_measured_is_refused(tmp_path, monkeypatch):
+    monkeypatch.setattr(cm, "COSTS", tmp_path / "costs.json")
+    result = CliRunner().invoke(cli, ["cost", "--check", str(_run(tmp_path))])
+    assert result.exit_code != 0
+    assert "no measured run of scene ubox_small" in result.output
