@@ -176,23 +176,36 @@ class Packing:
         radii = self.radii if radii is None else radii
         return class_volume_fractions(radii, self.psd)
 
-    def lammps_data(self, density: float, lo: tuple, hi: tuple, types: int = 1) -> str:
+    def size_classes(self) -> np.ndarray:
+        """Each grain's class of ``psd`` (0-based index of the nearest diameter)."""
+        return class_of(self.radii, self.psd)
+
+    def lammps_data(self, density: float, lo: tuple, hi: tuple, types: int = 1,
+                    by_class: bool = False) -> str:
         """A LAMMPS ``atom_style sphere`` data file in the box ``lo``–``hi`` (m); LIGGGHTS'
-        ``atom_style granular`` reads the same layout. Every grain is type 1; ``types`` is
-        the number of types the box declares (LIGGGHTS gives the walls' material a type of
-        its own)."""
+        ``atom_style granular`` reads the same layout. Every grain is type 1, or with
+        ``by_class`` type k + 1 for size class k; ``types`` is the number of types the box
+        declares (LIGGGHTS gives the walls' material a type of its own)."""
         n = len(self.radii)
+        kinds = self.size_classes() + 1 if by_class else np.ones(n, dtype=int)
         lines = [f"dem_orch packing: {n} spheres", "", f"{n} atoms", f"{types} atom types",
                  f"{lo[0]:.9g} {hi[0]:.9g} xlo xhi", f"{lo[1]:.9g} {hi[1]:.9g} ylo yhi",
                  f"{lo[2]:.9g} {hi[2]:.9g} zlo zhi", "", "Atoms # sphere", ""]
-        lines += [f"{i + 1} 1 {2 * r:.9g} {density:.9g} {x:.9g} {y:.9g} {z:.9g}"
-                  for i, (r, (x, y, z)) in enumerate(zip(self.radii, self.positions))]
+        lines += [f"{i + 1} {t} {2 * r:.9g} {density:.9g} {x:.9g} {y:.9g} {z:.9g}"
+                  for i, (t, r, (x, y, z)) in enumerate(zip(kinds, self.radii,
+                                                            self.positions))]
         return "\n".join(lines) + "\n"
 
 
-def class_volume_fractions(radii: np.ndarray, psd: SizeDistribution) -> list[float]:
+def class_of(radii: np.ndarray, psd: SizeDistribution) -> np.ndarray:
+    """The class of ``psd`` (0-based index of the nearest diameter) of each radius (m)."""
     d = np.asarray(psd.diameters)
-    cls = np.abs(2 * np.asarray(radii)[:, None] - d[None, :]).argmin(axis=1)
+    return np.abs(2 * np.asarray(radii)[:, None] - d[None, :]).argmin(axis=1)
+
+
+def class_volume_fractions(radii: np.ndarray, psd: SizeDistribution) -> list[float]:
+    cls = class_of(radii, psd)
+    d = np.asarray(psd.diameters)
     vol = np.asarray(radii) ** 3
     total = vol.sum()
     return [float(vol[cls == k].sum() / total) if total > 0 else 0.0 for k in range(len(d))]

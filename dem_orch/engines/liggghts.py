@@ -10,11 +10,18 @@ use ``fix move/mesh``, and each stage ends by a loop of short runs, 3.8.0 having
 ``fix halt``.
 
 Contact model: ``pair_style gran model hertz tangential history cohesion sjkr
-rolling_friction epsd2``, atom type 1 the glass grains, type 2 the steel walls, with per-type
-material tables (``fix property/global``). How each measured parameter reaches it:
+rolling_friction epsd2``, with per-type material tables (``fix property/global``). In a
+scene's deck each size class of the grains is an atom type of its own (1 to n, smallest
+first) and the steel walls are type n + 1; the two-body decks have one grain type and the
+steel. How each measured parameter reaches it:
 
 - γ → ``cohesionEnergyDensity`` k so that the pull-off force is the study's 1.5·π·γ·R*
-  (``physics.sjkr_cohesion_energy_density``), per type pair at the representative grain.
+  (``physics.sjkr_cohesion_energy_density``), per type pair at that pair's own R*: SJKR's
+  pull-off grows as k³R*², the study's as γR*, so one k for all pairs, matched at the
+  representative grain, gave a grain of radius R about R/R_ref times the study's force
+  (0.38× for the smallest class, 1.28× for the largest); per size class every pair gets
+  the study's force. The other tables take one value for all grain pairs and one for all
+  grain–wall pairs.
 - e → ``coefficientRestitution``. Hertz damps with β(e) of the value typed in; without
   cohesion it delivers it (B1 pp at 0.5 m/s: 0.249 in, 0.249 out), but SJKR's attraction
   deepens and slows the impact and the same input rebounds far lower (0.14 pp, 0.17 pw).
@@ -48,7 +55,8 @@ from .profiles import MESH_WALL_FIXES, EngineProfile
 
 COHESION = "sjkr"
 ROLLING = "epsd2"
-#: atom types of the decks: the grains and the walls (the walls' material, not atoms)
+#: atom types of the two-body decks: the grains and the walls (the walls' material, not
+#: atoms); a scene's deck has one grain type per size class (:func:`scene_types`)
 TYPES = {"glass": 1, "steel": 2}
 
 #: the engine's log file in a run directory (LIGGGHTS' own default name)
@@ -131,6 +139,50 @@ def contacts(mix: Mix, glass: Material, steel: Material, fidelity: Fidelity,
     return out
 
 
+def class_cohesion(mix: Mix, psd: SizeDistribution, pp: Contact, pw: Contact
+                   ) -> tuple[list[list[float]], list[float]]:
+    """SJKR energy densities k (J/m³) of every pair of size classes of ``psd`` (the
+    modelled sizes) and of every class on the steel, each matched to the study's pull-off
+    force at that pair's R*, with the moduli E* of ``pp`` and ``pw``."""
+    radii = [d / 2 for d in psd.diameters]
+    k_pp = [[ph.sjkr_cohesion_energy_density(mix.gamma, ph.effective_radius(a, b), pp.e_eff)
+             for b in radii] for a in radii]
+    k_pw = [ph.sjkr_cohesion_energy_density(mix.gamma, a, pw.e_eff) for a in radii]
+    return k_pp, k_pw
+
+
+def material_tables(pp: Contact, pw: Contact, k_pp: list[list[float]] | None = None,
+                    k_pw: list[float] | None = None) -> dict:
+    """The ``fix property/global`` tables: n grain types (n = len(k_pw), one without the
+    class tables) and the steel as type n + 1. Per type (``youngsModulus``,
+    ``poissonsRatio``) and per type pair, row by row; grain pairs take ``pp``'s values, a
+    grain on the steel ``pw``'s, the cohesion per class pair. Walls never touch walls:
+    steel–steel repeats a grain–steel value, which keeps the table symmetric and in range."""
+    if k_pp is None:
+        k_pp, k_pw = [[pp.cohesion_energy_density]], [pw.cohesion_energy_density]
+    n = len(k_pw)
+
+    def pairs(grains, wall):
+        return [grains(a, b) if a < n and b < n else wall(min(a, b, n - 1))
+                for a in range(n + 1) for b in range(n + 1)]
+
+    def same(field):
+        return pairs(lambda a, b: getattr(pp, field), lambda a: getattr(pw, field))
+
+    return {"types": n + 1,
+            "youngsModulus": [pp.E] * n + [pw.E_other],
+            "poissonsRatio": [pp.nu] * n + [pw.nu_other],
+            "coefficientRestitution": same("damping_input"),
+            "coefficientFriction": same("mu_s"),
+            "coefficientRollingFriction": same("mu_roll"),
+            "cohesionEnergyDensity": pairs(lambda a, b: k_pp[a][b], lambda a: k_pw[a])}
+
+
+def scene_types(psd: SizeDistribution) -> dict[str, int]:
+    """Atom types of a scene's deck: the first grain type and the steel's (n + 1)."""
+    return {"glass": 1, "steel": len(psd.diameters) + 1}
+
+
 def render_collision(kind: str, contact: Contact, radius: float, density: float,
                      speed: float, dt_fraction: float, shear_modulus: float,
                      poisson: float) -> Deck:
@@ -144,7 +196,8 @@ def render_collision(kind: str, contact: Contact, radius: float, density: float,
     t_total = max(gaps) / speed + 5 * t_h
     ctx = {"kind": kind, "c": contact, "radius": radius, "density": density, "speed": speed,
            "gaps": gaps, "dt": dt, "steps": math.ceil(t_total / dt),
-           "box": collision_box(radius, len(gaps)), "types": TYPES}
+           "box": collision_box(radius, len(gaps)), "types": TYPES,
+           "tables": material_tables(contact, contact)}
     return Deck("collision.in", environment("liggghts").get_template("collision.in.j2")
                 .render(ctx), meta={"dt": dt, "contact_time": t_h})
 
@@ -181,7 +234,8 @@ def render_pulloff(kind: str, contact: Contact, radius: float, density: float,
     steps = math.ceil(travel / speed / dt)
     ctx = {"kind": kind, "c": contact, "radius": radius, "density": density, "speed": speed,
            "overlap": overlap, "dt": dt, "steps": steps,
-           "every": max(1, steps // PULLOFF_SAMPLES), "box": collision_box(radius), "types": TYPES}
+           "every": max(1, steps // PULLOFF_SAMPLES), "box": collision_box(radius), "types": TYPES,
+           "tables": material_tables(contact, contact)}
     return Deck("pulloff.in", environment("liggghts").get_template("pulloff.in.j2")
                 .render(ctx))
 
@@ -236,12 +290,16 @@ class LiggghtsTemplate(EngineTemplate):
         names = {w.name: f"{WALL_PREFIX}{w.name}.stl" for w in plan.walls}
         density = model.case.glass.density
         lo, hi = plan.box
-        files = {"packing.data": plan.packing.lammps_data(density, lo, hi, types=len(TYPES))}
+        types = scene_types(model.psd)
+        files = {"packing.data": plan.packing.lammps_data(density, lo, hi, types["steel"],
+                                                          by_class=True)}
         files |= {names[n]: paths[n].read_text() for n in names}
         pair = self.contacts(model, damping_input)
-        ctx = deck_context(plan, model, pair["pp"], pair["pw"], resume)
+        pp, pw = pair["pp"], pair["pw"]
+        ctx = deck_context(plan, model, pp, pw, resume)
         ctx["files"]["walls"] = names
-        ctx |= {"types": TYPES, "dump_format": DUMP_FORMAT}
+        tables = material_tables(pp, pw, *class_cohesion(model.case.mix, model.psd, pp, pw))
+        ctx |= {"types": types, "tables": tables, "dump_format": DUMP_FORMAT}
         text = self.environment().get_template(f"{plan.script}.in.j2").render(ctx)
         return Deck(f"{plan.script}.in", text, files, deck_meta(plan, model, density))
 

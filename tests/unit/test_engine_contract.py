@@ -69,9 +69,15 @@ def _kinds(scene):
     return {w.shape.kind for w in s.walls(load_psd().scaled(admitted(s).size_scale))}
 
 
-#: the engine–scene pairs an engine runs, and those it refuses by design (a wall shape it
-#: has no vocabulary for: LIGGGHTS has no U-box meshes)
-PAIRS = [(e, s) for e in ENGINES for s in SCENES if _kinds(s) <= template(e).SHAPES]
+def _periodic(scene):
+    """Whether the scene's box repeats along an axis (a slice of an apparatus)."""
+    return bool(getattr(load_scene(scene), "slice_depth", 0))
+
+
+#: the engine–scene pairs an engine runs, and those it refuses by design: a wall shape it
+#: has no vocabulary for, or (LIGGGHTS 3.8.0) mesh walls in a periodic box
+PAIRS = [(e, s) for e in ENGINES for s in SCENES if _kinds(s) <= template(e).SHAPES
+         and not (e == "liggghts" and _periodic(s))]
 REFUSED = [(e, s) for e in ENGINES for s in SCENES if (e, s) not in PAIRS]
 
 
@@ -319,8 +325,18 @@ class Sphere:
         return (-r, -r, -r), (r, r, r)
 
 
-def test_every_engine_builds_every_scene():
-    assert not REFUSED, REFUSED
+def test_every_engine_builds_every_scene_but_liggghts_a_periodic_slice():
+    assert {s for _, s in PAIRS} == set(SCENES)
+    assert REFUSED == [("liggghts", s) for s in SCENES if _periodic(s)] != []
+
+
+@pytest.mark.parametrize("engine, scene", REFUSED, ids=[f"{e}-{s}" for e, s in REFUSED])
+def test_a_scene_an_engine_cannot_build_is_refused_in_one_line_naming_the_other(engine,
+                                                                                scene):
+    with pytest.raises(EngineNotFound) as err:
+        template(engine).supports(_plan(scene), profile(engine))
+    message = str(err.value)
+    assert f"--engine {OTHER[engine]}" in message and "\n" not in message
 
 
 @pytest.mark.parametrize("engine, scene", PAIRS, ids=[f"{e}-{s}" for e, s in PAIRS])

@@ -14,6 +14,7 @@ import meshio
 import numpy as np
 import pytest
 
+from dem_orch import physics as ph
 from dem_orch.case import Case
 from dem_orch.engines import lammps, liggghts, template
 from dem_orch.engines.base import RUN_END, STAGE_END, STAGE_START, Resume
@@ -34,6 +35,8 @@ DAMPING = {"pp": 0.31, "pw": 0.29}
 PRESETS = {"slump_small": "test", "jring_small": "test", "slump": "default",
            "jring": "default"}
 MODEL = "model hertz tangential history cohesion sjkr rolling_friction epsd2"
+#: the walls' atom type: after one type a size class of the study's eight
+STEEL = len(load_psd().diameters) + 1
 
 
 def profile(mesh_walls=True):
@@ -124,10 +127,17 @@ def test_same_packing_and_meta_as_lammps(render):
         assert lig.meta[key] == lmp.meta[key], key
 
     def atoms(data):
-        return data.split("Atoms # sphere")[1]
-    assert atoms(lig.files["packing.data"]) == atoms(lmp.files["packing.data"])
-    # Type 2 is the walls' material: the box declares it.
-    assert "2 atom types" in lig.files["packing.data"]
+        return [line.split() for line in data.split("Atoms # sphere")[1].split("\n")
+                if line.strip()]
+    lig_atoms, lmp_atoms = atoms(lig.files["packing.data"]), atoms(lmp.files["packing.data"])
+    # The same grains; on LIGGGHTS each size class is a type (1 the smallest), the walls'
+    # material the type after them, which the box declares.
+    assert [a[:1] + a[2:] for a in lig_atoms] == [a[:1] + a[2:] for a in lmp_atoms]
+    assert {a[1] for a in lmp_atoms} == {"1"}
+    diameters = c.resolve().psd.diameters
+    for a in lig_atoms:
+        assert float(a[2]) == pytest.approx(diameters[int(a[1]) - 1], rel=1e-6)
+    assert f"{len(diameters) + 1} atom types" in lig.files["packing.data"]
 
 
 def test_same_stage_lines_as_lammps(render):
@@ -168,22 +178,47 @@ def test_materials_come_from_the_contacts(render):
     pair = liggghts.contacts(c.mix, c.glass, c.steel, c.fidelity, model.psd, c.profile,
                              DAMPING)
     assert pair == c.template.contacts(model, DAMPING)
+    pp, pw = pair["pp"], pair["pw"]
     text = render().text
-    k = _table(text, "cohesionEnergyDensity")
-    assert k[0] == "2"
-    assert float(k[1]) == pytest.approx(pair["pp"].cohesion_energy_density, rel=1e-9)
-    assert float(k[2]) == pytest.approx(pair["pw"].cohesion_energy_density, rel=1e-9)
-    e = _table(text, "coefficientRestitution")
-    assert [float(v) for v in e[1:3]] == [DAMPING["pp"], DAMPING["pw"]]
-    assert [float(v) for v in _table(text, "coefficientFriction")[1:3]] == \
-        [pytest.approx(pair["pp"].mu_s), pytest.approx(pair["pw"].mu_s)]
-    assert [float(v) for v in _table(text, "coefficientRollingFriction")[1:3]] == \
-        [pytest.approx(pair["pp"].mu_roll), pytest.approx(pair["pw"].mu_roll)]
+    n = len(model.psd.diameters)
+    # Grain types 1..n, one a size class, and the steel n + 1: per type pair, row by row.
+    for name, grains, wall in (("coefficientRestitution", DAMPING["pp"], DAMPING["pw"]),
+                               ("coefficientFriction", pp.mu_s, pw.mu_s),
+                               ("coefficientRollingFriction", pp.mu_roll, pw.mu_roll)):
+        table = _table(text, name)
+        assert table[0] == str(n + 1)
+        values = np.array([float(v) for v in table[1:]]).reshape(n + 1, n + 1)
+        assert values[:n, :n] == pytest.approx(np.full((n, n), grains), rel=1e-9), name
+        assert values[n] == pytest.approx(np.full(n + 1, wall), rel=1e-9), name
+        assert values[:, n] == pytest.approx(np.full(n + 1, wall), rel=1e-9), name
     assert [float(v) for v in _table(text, "youngsModulus")] == \
-        [pytest.approx(pair["pw"].E), pytest.approx(pair["pw"].E_other)]
+        pytest.approx([pw.E] * n + [pw.E_other])
     assert [float(v) for v in _table(text, "poissonsRatio")] == \
-        [pytest.approx(pair["pw"].nu), pytest.approx(pair["pw"].nu_other)]
+        pytest.approx([pw.nu] * n + [pw.nu_other])
     assert "hard_particles  yes" in text
+
+
+def test_every_pair_of_size_classes_gets_the_studys_pulloff_force(render):
+    c, model, _ = setup()
+    pair = c.template.contacts(model, DAMPING)
+    pp, pw = pair["pp"], pair["pw"]
+    table = _table(render().text, "cohesionEnergyDensity")
+    radii = [d / 2 for d in model.psd.diameters]
+    n = len(radii)
+    k = np.array([float(v) for v in table[1:]]).reshape(n + 1, n + 1)
+    assert np.allclose(k, k.T)
+    # SJKR's pull-off at each pair's own R*: the study's 1.5·π·γ·R*, for the smallest and
+    # the largest grains alike (one k matched at the mean grain missed it by 0.38–1.28×).
+    for a in range(n):
+        for b in range(n):
+            r_eff = ph.effective_radius(radii[a], radii[b])
+            assert ph.sjkr_pulloff_force(k[a, b], r_eff, pp.e_eff) == pytest.approx(
+                1.5 * math.pi * c.mix.gamma * r_eff, rel=1e-9)
+        assert ph.sjkr_pulloff_force(k[a, n], radii[a], pw.e_eff) == pytest.approx(
+            1.5 * math.pi * c.mix.gamma * radii[a], rel=1e-9)
+    # The representative pair's k, which the pull-off calibration deck checks, lies between
+    # the classes' own.
+    assert k[:n, :n].min() < pp.cohesion_energy_density < k[:n, :n].max()
 
 
 def test_walls_are_the_checked_meshes(render, mesh_dir):
@@ -194,7 +229,7 @@ def test_walls_are_the_checked_meshes(render, mesh_dir):
     assert set(paths) == {w.name for w in plan.walls} == {"plate", "cone", "funnel", "collar"}
     for name in paths:
         fname = f"wall-{name}.stl"
-        assert f"fix             {name} all mesh/surface file {fname} type 2" in text
+        assert f"fix             {name} all mesh/surface file {fname} type {STEEL}" in text
         assert deck.files[fname] == paths[name].read_text()
     assert {f for f in deck.files if f.endswith(".stl")} == {f"wall-{n}.stl" for n in paths}
     first, second = lines_starting(text, "fix             walls")
@@ -367,7 +402,7 @@ def _ring_from_toml(name):
 def test_jring_bars_are_one_mesh_in_the_single_wall_fix(render, name, tmp_path):
     deck = render(scene=name)
     text = deck.text
-    assert "fix             bars all mesh/surface file wall-bars.stl type 2" in text
+    assert f"fix             bars all mesh/surface file wall-bars.stl type {STEEL}" in text
     assert [f for f in deck.files if "bars" in f] == ["wall-bars.stl"]
     fixes = lines_starting(text, "fix             walls")
     assert fixes == [
@@ -396,7 +431,7 @@ def test_jring_bars_are_one_mesh_in_the_single_wall_fix(render, name, tmp_path):
 
 def test_jring_resume_in_the_lift_keeps_the_bars(render):
     text = render(scene="jring_small", resume=lift_resume()).text
-    assert "fix             bars all mesh/surface file wall-bars.stl type 2" in text
+    assert f"fix             bars all mesh/surface file wall-bars.stl type {STEEL}" in text
     assert lines_starting(text, "fix             walls")[0].endswith(
         "mesh n_meshes 3 meshes plate cone bars")
     assert "funnel" not in text and STAGE_START not in text
