@@ -136,8 +136,14 @@ def _mix(mix: str, mix_file, overrides: dict):
     return chosen.replace(**_as_floats(overrides)) if overrides else chosen
 
 
+def _model(path):
+    """The fitted model of a ``--model`` file, or None."""
+    from .fit import Model
+    return None if path is None else Model.load(path)
+
+
 def _case(mix: str, scene: str, preset: str, engine: str, engine_path, seed: int, overrides,
-          mix_file=None, settings=()):
+          mix_file=None, settings=(), model=None):
     from .case import Case
     from .engines import detect
     from .mixes import load_materials, load_psd
@@ -145,7 +151,9 @@ def _case(mix: str, scene: str, preset: str, engine: str, engine_path, seed: int
         raise click.BadParameter("must be >= 0", param_hint="--seed")
     changes = _settings(settings)
     materials = load_materials()
-    return Case(mix=_mix(mix, mix_file, changes["mix"]), scene=_scene(scene, changes["scene"]),
+    chosen = _mix(mix, mix_file, changes["mix"])
+    return Case(mix=model.apply(chosen) if model else chosen,
+                scene=_scene(scene, changes["scene"]),
                 fidelity=_fidelity(preset, overrides, scene),
                 profile=detect(engine, engine_path),
                 glass=materials["glass"], steel=materials["steel"], psd=load_psd(), seed=seed)
@@ -166,6 +174,12 @@ _fidelity_options = [
                  help="override one mix or scene parameter, e.g. mix.mu_s_pp=0.6 or "
                       "scene.lift_speed=0.1; repeatable"),
 ]
+
+
+_model_option = click.option(
+    "--model", "model_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+    help="fitted model factors (a file dem-run fit wrote) applied to the mix; default: the "
+         "measured parameters as they are")
 
 
 def fidelity_options(f):
@@ -196,13 +210,14 @@ def run_options(f):
                          help="run again even if a finished run exists"),
             click.option("--vtk", is_flag=True,
                          help="also write a VTK series of the frames and walls to "
-                              "<run>/vtk/series.pvd")]):
+                              "<run>/vtk/series.pvd"),
+            _model_option]):
         f = opt(f)
     return f
 
 
 def _run(scene, mix, preset, size_scale, shear_modulus, dt_fraction, dump_interval, engine,
-         engine_path, mix_file, settings, out, seed, processes, force, vtk) -> None:
+         engine_path, mix_file, settings, out, seed, processes, force, vtk, model_path) -> None:
     """One case of any scene, run or reused, and its table."""
     from dataclasses import replace
 
@@ -211,7 +226,7 @@ def _run(scene, mix, preset, size_scale, shear_modulus, dt_fraction, dump_interv
     case = _case(mix, scene, preset, engine, engine_path, seed,
                  {"size_scale": size_scale, "shear_modulus": shear_modulus,
                   "dt_fraction": dt_fraction, "dump_interval": dump_interval},
-                 mix_file, settings)
+                 mix_file, settings, _model(model_path))
     metrics = run_case(replace(case, processes=processes), out, force=force, vtk=vtk)
     click.echo(summary_table(metrics, case.scene))
 
@@ -380,9 +395,11 @@ def options(opts):
 batch_options = options(_batch_options)
 
 
-def _batch_cases(mix_spec, preset, scene, engine, engine_path, mix_file, seeds=(1,)):
+def _batch_cases(mix_spec, preset, scene, engine, engine_path, mix_file, seeds=(1,),
+                 model=None):
     """One case per scene, mix and seed; the engine is detected and each scene loaded once.
-    ``scene`` may name several scenes, comma-separated."""
+    ``scene`` may name several scenes, comma-separated; ``model`` (fitted factors) is applied
+    to every mix."""
     from dataclasses import replace
 
     from .mixes import load_mix
@@ -392,8 +409,9 @@ def _batch_cases(mix_spec, preset, scene, engine, engine_path, mix_file, seeds=(
         first = _case(names[0], scene_name, preset, engine, engine_path, seeds[0], {},
                       mix_file)
         first.scene.check(first.resolve())
-        cases += [replace(first, mix=load_mix(name, mix_file), seed=seed)
-                  for name in names for seed in seeds]
+        mixes = [load_mix(name, mix_file) for name in names]
+        cases += [replace(first, mix=model.apply(m) if model else m, seed=seed)
+                  for m in mixes for seed in seeds]
     return cases
 
 
@@ -512,10 +530,12 @@ def scatter(mix_spec, preset, scene, engine, engine_path, mix_file, jobs, out, s
 
 @cli.command()
 @batch_options
-def validate(mix_spec, preset, scene, engine, engine_path, mix_file, jobs, out):
+@_model_option
+def validate(mix_spec, preset, scene, engine, engine_path, mix_file, jobs, out, model_path):
     """Simulated results next to the published experiments, for every scene given."""
     from . import validate as va
-    cases = _batch_cases(mix_spec, preset, scene, engine, engine_path, mix_file)
+    model = _model(model_path)
+    cases = _batch_cases(mix_spec, preset, scene, engine, engine_path, mix_file, model=model)
     outcomes, wall = _run_all(cases, out, jobs, "validate")
     profile = cases[0].profile
     out.mkdir(parents=True, exist_ok=True)
@@ -526,7 +546,8 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, jobs, out):
             click.echo(f"scene {name}: none of these mixes has published results")
             continue
         stats = va.statistics(df)
-        stem = out / f"validate-{name}-{preset}-{profile.key}"
+        stem = out / (f"validate-{name}-{preset}-{profile.key}"
+                      + (f"-{model_path.stem}" if model else ""))
         df.to_csv(_beside(stem, ".csv"), index=False, float_format="%.4g")
         stats.to_csv(_beside(stem, "-stats.csv"), index=False, float_format="%.4g")
         va.plot(df, sc, _beside(stem, ".png"), f"{profile.engine} {profile.version}, scene "
@@ -539,11 +560,107 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, jobs, out):
                                    zip(df["quantity"], df["measured"])],
                          unit=[unit[q] for q in df["quantity"]],
                          deviation=(100 * df["deviation"]).round(1))
-        click.echo(f"scene {name}; deviation % of measured")
+        fitted = (f"; model {model_path.name}: " + ", ".join(
+            f"{k} ×{v:.3g}" for k, v in model.factors.items())
+            + (f", held-out error {100 * model.held_out_error:.1f} %"
+               if model.held_out_error is not None else "")) if model else ""
+        click.echo(f"scene {name}; deviation % of measured{fitted}")
         click.echo(show.to_string(index=False))
         click.echo(stats.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
         click.echo(f"written: {stem}.csv, {stem}.png")
     click.echo(f"wall time {wall:.0f} s")
+
+
+@cli.command()
+@click.option("--scene", default="slump", show_default=True, help="scene name or .toml")
+@click.option("--preset", default="ci", show_default=True, help="fidelity preset")
+@click.option("--mixes", "mix_spec", default=None,
+              help="mixes to fit on, comma-separated [default: every mix with experiments "
+                   "for the scene]")
+@click.option("--factor", "factor_specs", multiple=True, required=True,
+              metavar="NAME=LOW:HIGH",
+              help="a model factor and the range of scales searched, e.g. gamma=0.25:4; "
+                   "factors: gamma, mu_r, mu_s, e; repeatable")
+@click.option("--trials", type=click.IntRange(min=1), default=12, show_default=True,
+              help="trials of each fit (a trial runs every mix it fits on)")
+@click.option("--folds", type=click.IntRange(min=2), default=3, show_default=True,
+              help="folds of the cross-validation over the mixes")
+@click.option("--seed", "sampler_seed", type=int, default=1, show_default=True,
+              help="the sampler's seed: the same seed asks the same questions, so a killed "
+                   "fit resumes from its cached runs")
+@options(_engine_options)
+@click.option("--mix-file", type=click.Path(path_type=Path), default=None,
+              help="mixes CSV (default: cases/mixes.csv)")
+@options(_pool_options)
+@click.option("--write", "model_out", type=click.Path(dir_okay=False, path_type=Path),
+              default=Path("calibrated.toml"), show_default=True,
+              help="the fitted model, for --model")
+def fit(scene, preset, mix_spec, factor_specs, trials, folds, sampler_seed, engine,
+        engine_path, mix_file, jobs, out, model_out):
+    """Fit model factors (scales on mix parameters) to the published experiments, and
+    report their error on mixes held out of the fit (k-fold over the mixes)."""
+    from dataclasses import replace
+
+    from . import fit as ft
+    from .batch import run_batch
+    from .errors import InputError
+    from .experiments import load_experiments
+    from .mixes import load_mix
+    factors = [ft.Factor.parse(f) for f in factor_specs]
+    first = _case(_mix_names("all", mix_file)[0], scene, preset, engine, engine_path, 1, {},
+                  mix_file)
+    sc = first.scene
+    exp = load_experiments()
+    compared = {m.experiment for m in sc.metrics if m.experiment}
+    with_data = sorted(set(exp[(exp["test"] == sc.kind)
+                               & exp["quantity"].isin(compared)]["mix"]))
+    mixes = with_data if mix_spec is None else _mix_names(mix_spec, mix_file)
+    missing = sorted(set(mixes) - set(with_data))
+    if missing:
+        raise InputError(f"mixes {', '.join(missing)} have no experiments for scene "
+                         f"{sc.name}; fit on {', '.join(with_data)}")
+    ft.folds(mixes, folds)
+    first.scene.check(first.resolve())
+    raw = {m: load_mix(m, mix_file) for m in mixes}
+    ctx = click.get_current_context()
+    n_runs = [0]
+
+    def evaluate(values, names):
+        model = ft.Model(values)
+        results, cases = {}, []
+        for m in names:
+            try:
+                cases.append(replace(first, mix=model.apply(raw[m])))
+            except InputError:
+                results[m] = None   # a scale that leaves a parameter's range: a failed run
+        outcomes = run_batch(cases, out, jobs=jobs, desc="fit",
+                             executor=ctx.meta.get("dem_orch.executor"),
+                             scheduler=ctx.meta.get("dem_orch.scheduler"))
+        n_runs[0] += len(cases)
+        for o in outcomes:
+            if o.error:
+                click.echo(f"  {o.case.mix.name} at {values}: failed: {o.error}", err=True)
+            results[o.case.mix.name] = None if o.error else o.metrics
+        return results
+
+    cv = ft.cross_validate(evaluate, mixes, factors, sc, trials, folds, sampler_seed,
+                           {"scene": sc.name, "preset": preset,
+                            "engine": first.profile.key})
+    model = cv.model
+    model.write(model_out)
+    for i, (part, f) in enumerate(zip(ft.folds(mixes, folds), cv.fold_fits), start=1):
+        click.echo(f"fold {i}: fitted without {', '.join(part)}: "
+                   + ", ".join(f"{k} ×{v:.3g}" for k, v in f.factors.items())
+                   + f" (error {100 * f.error:.1f} % on the rest; "
+                   f"{int(f.trials['failed'].astype(bool).sum())} of {len(f.trials)} "
+                   "trials failed)")
+    click.echo("fitted on all mixes: " + ", ".join(
+        f"{k} ×{v:.3g} ± {model.spread[k]:.2g}" for k, v in model.factors.items())
+        + f" (error {100 * model.fitted_on['error']:.1f} %)")
+    click.echo(f"held-out error {100 * model.held_out_error:.1f} % (each mix predicted by "
+               f"factors fitted without it); measured parameters as they are: "
+               f"{100 * model.raw_error:.1f} %")
+    click.echo(f"{n_runs[0]} runs asked for (finished ones reused); written: {model_out}")
 
 
 @cli.command()

@@ -1,0 +1,142 @@
+"""The fit of model factors and its cross-validation, on a response whose best factor is
+known; the model file; the refusals."""
+
+import pytest
+
+from dem_orch import fit as ft
+from dem_orch.errors import InputError
+from dem_orch.experiments import load_experiments
+from dem_orch.mixes import load_mix
+from dem_orch.scenes import load_scene
+from dem_orch.validate import quantities
+
+SCENE = load_scene("slump")
+WANTED = quantities(SCENE)                      # experiment quantity → metric
+EXP = load_experiments()
+EXP = EXP[(EXP["test"] == "slump") & EXP["time_s"].isna()]
+MIXES = sorted(set(EXP["mix"]) - {"B1"})        # B1's final values have a time
+
+
+def measured(mix):
+    rows = EXP[EXP["mix"] == mix]
+    return {WANTED[q]: v for q, v in zip(rows["quantity"], rows["value"])}
+
+
+def response(calls=None, bias=1.1, power=-0.5, unstable_above=None):
+    """A model 10 % high on every mix that a factor g on γ brings down as g^power: its
+    error vanishes at g = bias^(1/-power) (1.21 here). Above ``unstable_above`` every run
+    fails, as an unstable setting's would."""
+    def evaluate(values, mixes):
+        if calls is not None:
+            calls.append((dict(values), list(mixes)))
+        g = values.get("gamma", 1.0)
+        failing = unstable_above is not None and g > unstable_above
+        return {m: None if failing else
+                {k: v * bias * g ** power for k, v in measured(m).items()} for m in mixes}
+    return evaluate
+
+
+def test_the_fit_finds_the_factor_that_removes_the_bias():
+    f = ft.fit(response(), MIXES, [ft.Factor("gamma", 0.25, 4.0)], SCENE, trials=30)
+    assert f.factors["gamma"] == pytest.approx(1.21, rel=0.05)
+    assert f.error < 0.01
+    assert len(f.trials) == 30 and set(f.trials.columns) == {"gamma", "error", "failed"}
+
+
+def test_cross_validation_predicts_held_out_mixes_and_reports_the_raw_error():
+    calls = []
+    cv = ft.cross_validate(response(calls), MIXES, [ft.Factor("gamma", 0.25, 4.0)], SCENE,
+                           trials=30, k=3)
+    m = cv.model
+    assert m.raw_error == pytest.approx(0.1)
+    assert m.held_out_error < 0.02
+    assert m.factors["gamma"] == pytest.approx(1.21, rel=0.05)
+    assert m.spread["gamma"] < 0.1
+    # Each fold was fitted without its mixes and then asked only about them.
+    # Five mixes in three folds: fits on three or four, held-out questions on one or two.
+    held = [mixes for values, mixes in calls if len(mixes) <= 2 and values]
+    assert sorted(sum(held, [])) == sorted(MIXES)
+    for part, f in zip(ft.folds(MIXES, 3), cv.fold_fits):
+        assert not set(part) & set(sum([mx for v, mx in calls if v == f.factors
+                                        and len(mx) >= 3], []))
+    assert m.fitted_on["mixes"] == MIXES and m.fitted_on["folds"] == 3
+
+
+def test_a_trial_with_a_failed_run_is_recorded_and_the_search_goes_on():
+    f = ft.fit(response(unstable_above=2.0), MIXES, [ft.Factor("gamma", 0.25, 4.0)], SCENE,
+               trials=20)
+    failed = f.trials[f.trials["failed"] != ""]
+    assert len(failed) and (failed["gamma"] > 2.0).all()
+    assert failed["failed"].iloc[0] == ",".join(MIXES)
+    assert f.factors["gamma"] <= 2.0 and f.error < 0.05
+    with pytest.raises(InputError, match="every one of the 4 trials failed"):
+        ft.fit(response(unstable_above=0.1), MIXES, [ft.Factor("gamma", 0.25, 4.0)], SCENE,
+               trials=4)
+
+
+def test_the_model_file_round_trips_and_scales_the_mix(tmp_path):
+    m = ft.Model({"gamma": 1.5, "mu_r": 0.8}, {"gamma": 0.1, "mu_r": 0.05}, 0.04, 0.12,
+                 {"scene": "slump", "mixes": ["A1", "B2"], "folds": 2})
+    path = tmp_path / "calibrated.toml"
+    m.write(path)
+    back = ft.Model.load(path)
+    assert back.factors == pytest.approx(m.factors) and back.spread == pytest.approx(m.spread)
+    assert (back.held_out_error, back.raw_error) == pytest.approx((0.04, 0.12))
+    assert back.fitted_on == m.fitted_on
+    b1 = load_mix("B1")
+    scaled = back.apply(b1)
+    assert scaled.gamma == pytest.approx(1.5 * b1.gamma)
+    assert (scaled.mu_r_pp, scaled.mu_r_pw) == pytest.approx((0.8 * b1.mu_r_pp,
+                                                              0.8 * b1.mu_r_pw))
+    assert (scaled.mu_s_pp, scaled.e_pp) == (b1.mu_s_pp, b1.e_pp)
+
+
+@pytest.mark.parametrize("spec, words", [
+    ("gamma", "give name=low:high"), ("gamma=2:1", "out of order"),
+    ("viscosity=0.5:2", "unknown factor 'viscosity'"), ("gamma=0:2", "out of order")])
+def test_a_bad_factor_is_refused_in_one_line(spec, words):
+    with pytest.raises(InputError, match=words):
+        ft.Factor.parse(spec)
+
+
+def test_a_scale_that_leaves_a_parameters_range_is_refused():
+    with pytest.raises(InputError, match=r"e_p[pw] = .* is out of range"):
+        ft.Model({"e": 5.0}).apply(load_mix("B1"))
+
+
+@pytest.mark.parametrize("text, words", [
+    ("version = 2\n[factors]\ngamma = 1.2\n", "version 2"),
+    ("version = 1\n[factors]\ngamma = -1\n", "gamma = -1 is out of range"),
+    ("version = 1\n[factors\n", "unreadable")])
+def test_a_damaged_model_file_is_refused(tmp_path, text, words):
+    path = tmp_path / "m.toml"
+    path.write_text(text)
+    with pytest.raises(InputError, match=words):
+        ft.Model.load(path)
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--factor", "viscosity=1:2"], "unknown factor 'viscosity'"),
+    (["--factor", "gamma=0.5:2", "--mixes", "A3,B1"], "mixes A3 have no experiments"),
+    (["--factor", "gamma=0.5:2", "--folds", "9"], "--folds 9: needs 2 to 6")])
+def test_the_command_refuses_a_bad_fit_before_any_run(args, words, tmp_path):
+    from click.testing import CliRunner
+
+    from dem_orch.cli import cli
+    result = CliRunner().invoke(cli, ["fit", "--out", str(tmp_path), *args])
+    assert result.exit_code != 0 and words in result.output, result.output
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.engine("lammps")
+def test_a_model_scales_every_mix_of_a_batch_and_its_runs_are_runs_of_their_own(tmp_path):
+    from dem_orch import cli
+    path = tmp_path / "calibrated.toml"
+    ft.Model({"gamma": 2.0}).write(path)
+    raw = cli._batch_cases("A1,B1", "test", "slump_small", "lammps", None, None)
+    fitted = cli._batch_cases("A1,B1", "test", "slump_small", "lammps", None, None,
+                              model=cli._model(path))
+    for r, f in zip(raw, fitted):
+        assert f.mix.name == r.mix.name and f.mix.gamma == pytest.approx(2 * r.mix.gamma)
+        assert f.mix.mu_s_pp == r.mix.mu_s_pp
+        assert f.directory(tmp_path) != r.directory(tmp_path)
