@@ -651,7 +651,7 @@ def fit(scene, preset, mix_spec, factor_specs, trials, folds, sampler_seed, engi
     for i, (part, f) in enumerate(zip(ft.folds(mixes, folds), cv.fold_fits), start=1):
         click.echo(f"fold {i}: fitted without {', '.join(part)}: "
                    + ", ".join(f"{k} ×{v:.3g}" for k, v in f.factors.items())
-                   + f" (error {100 * f.error:.1f} % on the rest; "
+                   + f" (error {100 * f.error:.1f} % on the mixes fitted; "
                    f"{int(f.trials['failed'].astype(bool).sum())} of {len(f.trials)} "
                    "trials failed)")
     click.echo("fitted on all mixes: " + ", ".join(
