@@ -3,6 +3,8 @@ the scene's metric and curve specs."""
 
 from __future__ import annotations
 
+import textwrap
+
 from pathlib import Path
 
 import matplotlib
@@ -56,7 +58,8 @@ def plot_curve(curves: dict[str, pd.DataFrame], spec, experiment: pd.DataFrame |
         ax.axhline(k * spec.line, color="0.7", lw=0.8)
     ax.set_xlabel("time since t = 0 (s)")
     ax.set_ylabel(f"{spec.label} ({spec.unit})")
-    ax.set_title(title)
+    # A title naming mix, engine build and preset outgrows the 6-inch figure: wrapped.
+    ax.set_title("\n".join(textwrap.wrap(title, 60)), fontsize=10)
     ax.legend(loc="lower right")
     ax.grid(alpha=0.3)
     fig.tight_layout()
