@@ -181,13 +181,13 @@ class Packing:
         return class_of(self.radii, self.psd)
 
     def lammps_data(self, density: float, lo: tuple, hi: tuple, types: int = 1,
-                    by_class: bool = False) -> str:
+                    grain_types: np.ndarray | None = None) -> str:
         """A LAMMPS ``atom_style sphere`` data file in the box ``lo``–``hi`` (m); LIGGGHTS'
-        ``atom_style granular`` reads the same layout. Every grain is type 1, or with
-        ``by_class`` type k + 1 for size class k; ``types`` is the number of types the box
-        declares (LIGGGHTS gives the walls' material a type of its own)."""
+        ``atom_style granular`` reads the same layout. Every grain is type 1, or as
+        ``grain_types`` gives (one per grain, from 1); ``types`` is the number of types the
+        box declares (LIGGGHTS gives the walls' material a type of its own)."""
         n = len(self.radii)
-        kinds = self.size_classes() + 1 if by_class else np.ones(n, dtype=int)
+        kinds = np.ones(n, dtype=int) if grain_types is None else np.asarray(grain_types)
         lines = [f"dem_orch packing: {n} spheres", "", f"{n} atoms", f"{types} atom types",
                  f"{lo[0]:.9g} {hi[0]:.9g} xlo xhi", f"{lo[1]:.9g} {hi[1]:.9g} ylo yhi",
                  f"{lo[2]:.9g} {hi[2]:.9g} zlo zhi", "", "Atoms # sphere", ""]

@@ -11,7 +11,7 @@ use ``fix move/mesh``, and each stage ends by a loop of short runs, 3.8.0 having
 
 Contact model: ``pair_style gran model hertz tangential history cohesion sjkr
 rolling_friction epsd2``, with per-type material tables (``fix property/global``). In a
-scene's deck each size class of the grains is an atom type of its own (1 to n, smallest
+scene's deck each size class the fill holds is an atom type of its own (1 to n, smallest
 first) and the steel walls are type n + 1; the two-body decks have one grain type and the
 steel. How each measured parameter reaches it:
 
@@ -44,6 +44,8 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from .. import meshes
 from .. import physics as ph
 from ..errors import EngineNotFound
@@ -56,7 +58,7 @@ from .profiles import MESH_WALL_FIXES, EngineProfile
 COHESION = "sjkr"
 ROLLING = "epsd2"
 #: atom types of the two-body decks: the grains and the walls (the walls' material, not
-#: atoms); a scene's deck has one grain type per size class (:func:`scene_types`)
+#: atoms); a scene's deck has one grain type per size class it holds (:func:`grain_types`)
 TYPES = {"glass": 1, "steel": 2}
 
 #: the engine's log file in a run directory (LIGGGHTS' own default name)
@@ -139,12 +141,11 @@ def contacts(mix: Mix, glass: Material, steel: Material, fidelity: Fidelity,
     return out
 
 
-def class_cohesion(mix: Mix, psd: SizeDistribution, pp: Contact, pw: Contact
+def class_cohesion(mix: Mix, radii: list[float], pp: Contact, pw: Contact
                    ) -> tuple[list[list[float]], list[float]]:
-    """SJKR energy densities k (J/m³) of every pair of size classes of ``psd`` (the
+    """SJKR energy densities k (J/m³) of every pair of the size classes of ``radii`` (m, the
     modelled sizes) and of every class on the steel, each matched to the study's pull-off
     force at that pair's R*, with the moduli E* of ``pp`` and ``pw``."""
-    radii = [d / 2 for d in psd.diameters]
     k_pp = [[ph.sjkr_cohesion_energy_density(mix.gamma, ph.effective_radius(a, b), pp.e_eff)
              for b in radii] for a in radii]
     k_pw = [ph.sjkr_cohesion_energy_density(mix.gamma, a, pw.e_eff) for a in radii]
@@ -178,9 +179,14 @@ def material_tables(pp: Contact, pw: Contact, k_pp: list[list[float]] | None = N
             "cohesionEnergyDensity": pairs(lambda a, b: k_pp[a][b], lambda a: k_pw[a])}
 
 
-def scene_types(psd: SizeDistribution) -> dict[str, int]:
-    """Atom types of a scene's deck: the first grain type and the steel's (n + 1)."""
-    return {"glass": 1, "steel": len(psd.diameters) + 1}
+def grain_types(packing) -> tuple[list[int], np.ndarray]:
+    """The size classes a packing holds (indices into its distribution, smallest first) and
+    each grain's atom type, 1 for the first of them: LIGGGHTS refuses a granular run whose
+    atom types do not start at 1 ("Atom types must start from 1"), which a fill without a
+    grain of the smallest class would otherwise make."""
+    classes = packing.size_classes()
+    present = sorted(set(int(c) for c in classes))
+    return present, np.searchsorted(present, classes) + 1
 
 
 def render_collision(kind: str, contact: Contact, radius: float, density: float,
@@ -290,15 +296,17 @@ class LiggghtsTemplate(EngineTemplate):
         names = {w.name: f"{WALL_PREFIX}{w.name}.stl" for w in plan.walls}
         density = model.case.glass.density
         lo, hi = plan.box
-        types = scene_types(model.psd)
+        present, kinds = grain_types(plan.packing)
+        types = {"glass": 1, "steel": len(present) + 1}
         files = {"packing.data": plan.packing.lammps_data(density, lo, hi, types["steel"],
-                                                          by_class=True)}
+                                                          grain_types=kinds)}
         files |= {names[n]: paths[n].read_text() for n in names}
         pair = self.contacts(model, damping_input)
         pp, pw = pair["pp"], pair["pw"]
         ctx = deck_context(plan, model, pp, pw, resume)
         ctx["files"]["walls"] = names
-        tables = material_tables(pp, pw, *class_cohesion(model.case.mix, model.psd, pp, pw))
+        radii = [plan.packing.psd.diameters[k] / 2 for k in present]
+        tables = material_tables(pp, pw, *class_cohesion(model.case.mix, radii, pp, pw))
         ctx |= {"types": types, "tables": tables, "dump_format": DUMP_FORMAT}
         text = self.environment().get_template(f"{plan.script}.in.j2").render(ctx)
         return Deck(f"{plan.script}.in", text, files, deck_meta(plan, model, density))

@@ -61,8 +61,14 @@ def test_the_funnel_is_filled_by_volume_and_struck_off(vfunnel_run):
 def test_the_funnel_empties_and_t_v_reads_three_ways(vfunnel_run):
     _, _, _, m = vfunnel_run
     assert m["blockage"] is None and m["blocked_at"] is None
-    assert m["discharged_final"] >= 0.99
-    assert 0 < m["t_v"] <= m["flow_time"] and 0 < m["t_v_99"] <= m["flow_time"]
+    # SJKR cohesion holds a few grains at two wall contacts for good: 1.35–1.52 % of the
+    # full funnel's mass on LIGGGHTS (docs/results.md), 1.45 % of the small one's since every
+    # size class coheres with the study's pull-off force; then the 99 % time is not reached.
+    assert m["discharged_final"] >= 0.98
+    assert 0 < m["t_v"] <= m["flow_time"]
+    assert (m["t_v_99"] is None) == (m["discharged_final"] < 0.99)
+    if m["t_v_99"] is not None:
+        assert 0 < m["t_v_99"] <= m["flow_time"]
     # Clear before the column is empty, which is before the last grain is out (when they
     # are reached: cohesion may hold a few grains on the walls for good).
     order = [m["t_v"], m["t_v_column_empty"], m["t_v_all"]]
@@ -73,7 +79,7 @@ def test_the_funnel_empties_and_t_v_reads_three_ways(vfunnel_run):
     # The steady rate empties the funnel in about the 99 % time (it is fitted on the middle
     # of the outflow; the start and the end are slower).
     assert m["flow_rate"] > 0
-    assert 0.5 < m["fill_mass"] / m["flow_rate"] / m["t_v_99"] < 1.5
+    assert 0.5 < m["fill_mass"] / m["flow_rate"] / (m["t_v_99"] or m["t_v"]) < 1.5
 
 
 def test_the_curve_rises_from_nothing_to_all(vfunnel_run):

@@ -35,8 +35,12 @@ DAMPING = {"pp": 0.31, "pw": 0.29}
 PRESETS = {"slump_small": "test", "jring_small": "test", "slump": "default",
            "jring": "default"}
 MODEL = "model hertz tangential history cohesion sjkr rolling_friction epsd2"
-#: the walls' atom type: after one type a size class of the study's eight
-STEEL = len(load_psd().diameters) + 1
+
+
+def steel(deck):
+    """The walls' atom type: the one after the grains' types, one a size class the fill
+    holds, as the packing file declares."""
+    return int(re.search(r"^(\d+) atom types$", deck.files["packing.data"], re.M).group(1))
 
 
 def profile(mesh_walls=True):
@@ -135,9 +139,11 @@ def test_same_packing_and_meta_as_lammps(render):
     assert [a[:1] + a[2:] for a in lig_atoms] == [a[:1] + a[2:] for a in lmp_atoms]
     assert {a[1] for a in lmp_atoms} == {"1"}
     diameters = c.resolve().psd.diameters
+    present, _ = liggghts.grain_types(_plan("slump_small", 1).packing)
     for a in lig_atoms:
-        assert float(a[2]) == pytest.approx(diameters[int(a[1]) - 1], rel=1e-6)
-    assert f"{len(diameters) + 1} atom types" in lig.files["packing.data"]
+        assert float(a[2]) == pytest.approx(diameters[present[int(a[1]) - 1]], rel=1e-6)
+    assert {int(a[1]) for a in lig_atoms} == set(range(1, len(present) + 1))
+    assert f"{len(present) + 1} atom types" in lig.files["packing.data"]
 
 
 def test_same_stage_lines_as_lammps(render):
@@ -180,7 +186,7 @@ def test_materials_come_from_the_contacts(render):
     assert pair == c.template.contacts(model, DAMPING)
     pp, pw = pair["pp"], pair["pw"]
     text = render().text
-    n = len(model.psd.diameters)
+    n = len(liggghts.grain_types(_plan("slump_small", 1).packing)[0])
     # Grain types 1..n, one a size class, and the steel n + 1: per type pair, row by row.
     for name, grains, wall in (("coefficientRestitution", DAMPING["pp"], DAMPING["pw"]),
                                ("coefficientFriction", pp.mu_s, pw.mu_s),
@@ -203,12 +209,14 @@ def test_every_pair_of_size_classes_gets_the_studys_pulloff_force(render):
     pair = c.template.contacts(model, DAMPING)
     pp, pw = pair["pp"], pair["pw"]
     table = _table(render().text, "cohesionEnergyDensity")
-    radii = [d / 2 for d in model.psd.diameters]
+    present, _ = liggghts.grain_types(_plan("slump_small", 1).packing)
+    radii = [model.psd.diameters[k] / 2 for k in present]
     n = len(radii)
     k = np.array([float(v) for v in table[1:]]).reshape(n + 1, n + 1)
     assert np.allclose(k, k.T)
     # SJKR's pull-off at each pair's own R*: the study's 1.5·π·γ·R*, for the smallest and
     # the largest grains alike (one k matched at the mean grain missed it by 0.38–1.28×).
+    assert len(radii) >= 6
     for a in range(n):
         for b in range(n):
             r_eff = ph.effective_radius(radii[a], radii[b])
@@ -229,7 +237,8 @@ def test_walls_are_the_checked_meshes(render, mesh_dir):
     assert set(paths) == {w.name for w in plan.walls} == {"plate", "cone", "funnel", "collar"}
     for name in paths:
         fname = f"wall-{name}.stl"
-        assert f"fix             {name} all mesh/surface file {fname} type {STEEL}" in text
+        assert (f"fix             {name} all mesh/surface file {fname} type {steel(deck)}"
+                in text)
         assert deck.files[fname] == paths[name].read_text()
     assert {f for f in deck.files if f.endswith(".stl")} == {f"wall-{n}.stl" for n in paths}
     first, second = lines_starting(text, "fix             walls")
@@ -402,7 +411,7 @@ def _ring_from_toml(name):
 def test_jring_bars_are_one_mesh_in_the_single_wall_fix(render, name, tmp_path):
     deck = render(scene=name)
     text = deck.text
-    assert f"fix             bars all mesh/surface file wall-bars.stl type {STEEL}" in text
+    assert f"fix             bars all mesh/surface file wall-bars.stl type {steel(deck)}" in text
     assert [f for f in deck.files if "bars" in f] == ["wall-bars.stl"]
     fixes = lines_starting(text, "fix             walls")
     assert fixes == [
@@ -430,8 +439,9 @@ def test_jring_bars_are_one_mesh_in_the_single_wall_fix(render, name, tmp_path):
 
 
 def test_jring_resume_in_the_lift_keeps_the_bars(render):
-    text = render(scene="jring_small", resume=lift_resume()).text
-    assert f"fix             bars all mesh/surface file wall-bars.stl type {STEEL}" in text
+    deck = render(scene="jring_small", resume=lift_resume())
+    text = deck.text
+    assert f"fix             bars all mesh/surface file wall-bars.stl type {steel(deck)}" in text
     assert lines_starting(text, "fix             walls")[0].endswith(
         "mesh n_meshes 3 meshes plate cone bars")
     assert "funnel" not in text and STAGE_START not in text
@@ -461,3 +471,17 @@ def test_no_template_leftovers(render, word):
     for deck in (render(), render(resume=lift_resume()), render(scene="jring_small"),
                  render(scene="jring_small", resume=lift_resume())):
         assert word not in deck.text
+
+
+def test_atom_types_start_at_1_whatever_classes_the_fill_holds():
+    # LIGGGHTS refuses a granular run whose types do not start at 1: a fill of the largest
+    # class alone is type 1, the steel type 2.
+    from dem_orch.packing import Packing
+    psd = load_psd()
+    one = Packing(np.zeros((3, 3)), np.full(3, psd.diameters[-1] / 2), psd)
+    assert liggghts.grain_types(one)[0] == [len(psd.diameters) - 1]
+    assert list(liggghts.grain_types(one)[1]) == [1, 1, 1]
+    two = Packing(np.zeros((3, 3)), np.array([psd.diameters[5], psd.diameters[2],
+                                              psd.diameters[5]]) / 2, psd)
+    present, kinds = liggghts.grain_types(two)
+    assert present == [2, 5] and list(kinds) == [2, 1, 2]
