@@ -13,11 +13,12 @@ top. On LIGGGHTS the funnel is one conforming mesh, the gate and the collar mesh
 own.
 
 Held by cohesion: on LIGGGHTS (SJKR cohesion, epsd2 rolling) the smallest grain (6 mm at
-size scale 2) pressed into a concave corner of two walls stays there: two adhesive contacts
-hold it. A 6 mm grain is held just so between two separate plane meshes meeting at a right
-angle, and slides down one plane alone, so this is the contact model at two contacts, not a
-seam of the funnel's mesh; LAMMPS (DMT walls, sds rolling) lets it slide. Such a grain must
-be at rest touching two walls, never held at a convex bend or on a single face."""
+size scale 2) may stay on the walls. Its pull-off force on the steel, the study's 1.5·π·γ·R
+(5.2 mN for B1), is twice its weight (2.8 mN), and since each size class coheres with its own
+pull-off force a single adhesive contact holds it on a wall face; with one energy density for
+all classes (0.38 times that force for this class) it took two contacts, in a concave corner.
+LAMMPS (DMT walls, sds rolling) lets it slide. Such a grain must be at rest and touching a
+wall, not floating off one."""
 
 import math
 
@@ -205,7 +206,7 @@ def test_every_grain_touches_the_walls_it_is_meant_to_test(run):
         assert min(gaps) < r, size
 
 
-#: (engine, grain) that two adhesive wall contacts may hold in a concave corner (see above)
+#: (engine, grain) that adhesive wall contacts may hold on the walls (see above)
 HELD_BY_COHESION = {("liggghts", "smallest")}
 
 
@@ -232,7 +233,7 @@ def test_grain_passes_the_seam_and_rests_on_the_closed_gate(run, engine):
         speed = math.sqrt(sum(f[k][0] ** 2 for k in ("vx", "vy", "vz")))
         assert speed < 1e-3, size
         if (engine, size) in HELD_BY_COHESION and z > funnel.z0 + r * (1 + OVERLAP):
-            assert _walls_touched(funnel, collar, f, r) == 2, (size, "held off a corner")
+            assert _walls_touched(funnel, collar, f, r) >= 1, (size, "held off the walls")
             continue
         assert z == pytest.approx(funnel.z0 + r, abs=OVERLAP * r), size
         assert abs(x) < funnel.outlet_width / 2 and abs(y) < funnel.depth / 2, size
@@ -256,7 +257,7 @@ def test_grain_falls_out_once_the_gate_is_gone_and_is_in_the_last_frame(run, eng
     for size, (scene, model, funnel, collar, start, r, frames, steps, _) in run.items():
         last = frames[-1]
         # The drained rule ended the stage before its cap (the grain gone, or at rest where
-        # two walls hold it), and had not yet deleted the grain that crossed the sink.
+        # the walls hold it), and had not yet deleted the grain that crossed the sink.
         assert steps[("end", "discharge")] - steps[("start", "discharge")] < \
             model.cap_steps(1.0), size
         assert len(last) == 1, size
