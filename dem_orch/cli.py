@@ -606,14 +606,14 @@ def fit(scene, preset, mix_spec, factor_specs, trials, folds, sampler_seed, engi
     from .errors import InputError
     from .experiments import load_experiments
     from .mixes import load_mix
+    from .validate import quantities
     factors = [ft.Factor.parse(f) for f in factor_specs]
     first = _case(_mix_names("all", mix_file)[0], scene, preset, engine, engine_path, 1, {},
                   mix_file)
     sc = first.scene
     exp = load_experiments()
-    compared = {m.experiment for m in sc.metrics if m.experiment}
     with_data = sorted(set(exp[(exp["test"] == sc.kind)
-                               & exp["quantity"].isin(compared)]["mix"]))
+                               & exp["quantity"].isin(quantities(sc))]["mix"]))
     mixes = with_data if mix_spec is None else _mix_names(mix_spec, mix_file)
     missing = sorted(set(mixes) - set(with_data))
     if missing:
@@ -857,8 +857,7 @@ def cost(scenes, engine, record_dirs, check_dirs):
     rows = []
     for name in names:
         scene = load_scene(name)
-        refs_here = [r for r in refs if r.scene == name and r.engine.split("-")[0] == engine]
-        ref = refs_here[-1] if refs_here else None
+        ref = cm.reference_for(refs, name, engine)
         limit = getattr(scene, "largest_size_scale", None)
         for preset, fid in load_presets(scene=name).items():
             row = {"scene": name, "preset": preset, "size": f"×{fid.size_scale:g}"}
