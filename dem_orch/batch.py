@@ -14,8 +14,8 @@ import importlib.util
 import os
 import sys
 import warnings
-from concurrent.futures import (BrokenExecutor, CancelledError, Executor, ProcessPoolExecutor,
-                                as_completed)
+from concurrent.futures import (FIRST_COMPLETED, BrokenExecutor, CancelledError, Executor,
+                                ProcessPoolExecutor, wait)
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable
@@ -180,6 +180,19 @@ def _run_one(case: Case, root: Path, force: bool) -> dict:
     return run_case(case, root, force=force, progress=False)
 
 
+def _waiting_for_fill(cases: list[Case]) -> dict[int, list[int]]:
+    """Index of a case → the indices of the cases that start from its fill. Submitted
+    together, they would each run the fill case themselves or wait for its lock, holding a
+    worker idle; held back until it is done, they run on warm fills."""
+    index = {c.digest: i for i, c in enumerate(cases)}
+    waiting: dict[int, list[int]] = {}
+    for i, c in enumerate(cases):
+        source = c.fill_source()
+        if source is not None and source.digest in index:
+            waiting.setdefault(index[source.digest], []).append(i)
+    return waiting
+
+
 def run_batch(cases: Iterable[Case], root: Path, jobs: int | None = None, force: bool = False,
               executor_factory: Callable[[int], Executor] | None = None,
               desc: str = "cases", executor: str | None = None,
@@ -197,12 +210,21 @@ def run_batch(cases: Iterable[Case], root: Path, jobs: int | None = None, force:
     jobs = max(1, min(jobs or default_jobs(), len(cases) or 1))
     factory = executor_factory or pool_factory(executor, scheduler)
     outcomes: dict[int, Outcome] = {}
+    waiting = _waiting_for_fill(cases)
     with factory(jobs) as pool, tqdm(total=len(cases), desc=desc, unit="case",
                                      disable=None) as bar:
         lost = (BrokenExecutor, CancelledError, *getattr(pool, "lost_errors", ()))
-        futures = {pool.submit(_run_one, c, root, force): i for i, c in enumerate(cases)}
-        for fut in as_completed(futures):
-            i = futures[fut]
+        held = {i for group in waiting.values() for i in group}
+        futures = {pool.submit(_run_one, c, root, force): i for i, c in enumerate(cases)
+                   if i not in held}
+        while futures:
+            done, _ = wait(futures, return_when=FIRST_COMPLETED)
+            fut = done.pop()
+            i = futures.pop(fut)
+            # The cases that start from this one's fill go now, whatever its outcome: a
+            # failed fill fails them with its own error, from their own run.
+            for k in waiting.pop(i, []):
+                futures[pool.submit(_run_one, cases[k], root, force)] = k
             try:
                 outcomes[i] = Outcome(cases[i], fut.result())
             except DemOrchError as exc:

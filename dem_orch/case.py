@@ -7,7 +7,7 @@ import hashlib
 import inspect
 import json
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from . import __version__
@@ -64,6 +64,9 @@ class Case:
     psd: SizeDistribution
     seed: int = 1
     processes: int = 1     # MPI ranks of the engine
+    #: the mix whose settled, struck-off fill this case starts from (None: its own). The
+    #: fill is the same case run with that mix; this one re-settles it with its own contacts.
+    fill_mix: Mix | None = None
 
     @property
     def template(self):
@@ -108,15 +111,25 @@ class Case:
                  "psd": asdict(self.psd), "sources": h.hexdigest(), "dem_orch": __version__}
         if self.processes > 1:
             state["processes"] = self.processes
+        if self.fill_source() is not None:
+            state["fill_mix"] = self.fill_mix.as_dict()
         return state
+
+    def fill_source(self) -> "Case | None":
+        """The case whose fill this one starts from: the same state point with the fill
+        mix (its own fill), or None when the case fills with its own mix."""
+        if self.fill_mix is None or self.fill_mix == self.mix:
+            return None
+        return replace(self, mix=self.fill_mix, fill_mix=None)
 
     @property
     def digest(self) -> str:
         return hashlib.sha256(json.dumps(self.state(), sort_keys=True).encode()).hexdigest()
 
     def directory(self, root: Path) -> Path:
-        return root / (f"{self.scene.name}-{self.mix.name}-{self.fidelity.name}-s{self.seed}-"
-                       f"{self.profile.key}-{self.digest[:10]}")
+        fill = "" if self.fill_source() is None else f"-fill{self.fill_mix.name}"
+        return root / (f"{self.scene.name}-{self.mix.name}{fill}-{self.fidelity.name}-"
+                       f"s{self.seed}-{self.profile.key}-{self.digest[:10]}")
 
 
 def _scene_classes(scene) -> set[type]:

@@ -136,6 +136,12 @@ def _mix(mix: str, mix_file, overrides: dict):
     return chosen.replace(**_as_floats(overrides)) if overrides else chosen
 
 
+def _fill_mix(name, mix_file):
+    """The mix of ``--fill-from`` as measured, or None."""
+    from .mixes import load_mix
+    return None if name is None else load_mix(name, mix_file)
+
+
 def _model(path):
     """The fitted model of a ``--model`` file, or None."""
     from .fit import Model
@@ -176,6 +182,13 @@ _fidelity_options = [
 ]
 
 
+_fill_option = click.option(
+    "--fill-from", "fill_from", metavar="MIX", default=None,
+    help="start from the settled, struck-off fill of this mix's run (same scene, fidelity, "
+         "seed and engine; run first if missing) and re-settle it with the case's own "
+         "contacts: one fill serves many mixes; default: each mix fills with its own")
+
+
 _model_option = click.option(
     "--model", "model_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
     help="fitted model factors (a file dem-run fit wrote) applied to the mix; default: the "
@@ -211,13 +224,14 @@ def run_options(f):
             click.option("--vtk", is_flag=True,
                          help="also write a VTK series of the frames and walls to "
                               "<run>/vtk/series.pvd"),
-            _model_option]):
+            _fill_option, _model_option]):
         f = opt(f)
     return f
 
 
 def _run(scene, mix, preset, size_scale, shear_modulus, dt_fraction, dump_interval, engine,
-         engine_path, mix_file, settings, out, seed, processes, force, vtk, model_path) -> None:
+         engine_path, mix_file, settings, out, seed, processes, force, vtk, fill_from,
+         model_path) -> None:
     """One case of any scene, run or reused, and its table."""
     from dataclasses import replace
 
@@ -227,7 +241,8 @@ def _run(scene, mix, preset, size_scale, shear_modulus, dt_fraction, dump_interv
                  {"size_scale": size_scale, "shear_modulus": shear_modulus,
                   "dt_fraction": dt_fraction, "dump_interval": dump_interval},
                  mix_file, settings, _model(model_path))
-    metrics = run_case(replace(case, processes=processes), out, force=force, vtk=vtk)
+    case = replace(case, processes=processes, fill_mix=_fill_mix(fill_from, mix_file))
+    metrics = run_case(case, out, force=force, vtk=vtk)
     click.echo(summary_table(metrics, case.scene))
 
 
@@ -379,6 +394,7 @@ _batch_options = [
     *_engine_options,
     click.option("--mix-file", type=click.Path(path_type=Path), default=None,
                  help="mixes CSV (default: cases/mixes.csv)"),
+    _fill_option,
     *_pool_options,
 ]
 
@@ -396,7 +412,7 @@ batch_options = options(_batch_options)
 
 
 def _batch_cases(mix_spec, preset, scene, engine, engine_path, mix_file, seeds=(1,),
-                 model=None):
+                 model=None, fill_from=None):
     """One case per scene, mix and seed; the engine is detected and each scene loaded once.
     ``scene`` may name several scenes, comma-separated; ``model`` (fitted factors) is applied
     to every mix."""
@@ -410,7 +426,8 @@ def _batch_cases(mix_spec, preset, scene, engine, engine_path, mix_file, seeds=(
                       mix_file)
         first.scene.check(first.resolve())
         mixes = [load_mix(name, mix_file) for name in names]
-        cases += [replace(first, mix=model.apply(m) if model else m, seed=seed)
+        fill = _fill_mix(fill_from, mix_file)
+        cases += [replace(first, mix=model.apply(m) if model else m, seed=seed, fill_mix=fill)
                   for m in mixes for seed in seeds]
     return cases
 
@@ -460,11 +477,17 @@ def _shown(df):
 @batch_options
 @click.option("--update-goldens", is_flag=True,
               help="store this run's results as the goldens of this engine build and preset")
-def regress(mix_spec, preset, scene, engine, engine_path, mix_file, jobs, out, update_goldens):
+def regress(mix_spec, preset, scene, engine, engine_path, mix_file, fill_from, jobs, out,
+            update_goldens):
     """Run every mix of every scene (comma-separated) and compare with the goldens of this
     engine build; exit 1 on failure."""
     from . import regress as rg
-    cases = _batch_cases(mix_spec, preset, scene, engine, engine_path, mix_file)
+    from .errors import InputError
+    if update_goldens and fill_from:
+        raise InputError("--update-goldens with --fill-from: goldens are of runs that fill "
+                         "with their own mix; drop --fill-from")
+    cases = _batch_cases(mix_spec, preset, scene, engine, engine_path, mix_file,
+                         fill_from=fill_from)
     profile = cases[0].profile
     scenes = {c.scene.name: c.scene for c in cases}
     if not update_goldens:
@@ -501,11 +524,15 @@ def regress(mix_spec, preset, scene, engine, engine_path, mix_file, jobs, out, u
 @cli.command()
 @batch_options
 @click.option("--seeds", default="1,2,3,4", show_default=True, help="packing seeds")
-def scatter(mix_spec, preset, scene, engine, engine_path, mix_file, jobs, out, seeds):
+def scatter(mix_spec, preset, scene, engine, engine_path, mix_file, fill_from, jobs, out,
+            seeds):
     """Run each mix with several packing seeds and store the seed-to-seed scatter that the
     regression's tolerances come from."""
     from . import regress as rg
     from .errors import InputError
+    if fill_from:
+        raise InputError("--fill-from: the stored scatter is of runs that fill with their own "
+                         "mix, as the goldens it sets tolerances for; drop --fill-from")
     try:
         seed_list = tuple(int(s) for s in seeds.split(","))
     except ValueError:
@@ -531,11 +558,13 @@ def scatter(mix_spec, preset, scene, engine, engine_path, mix_file, jobs, out, s
 @cli.command()
 @batch_options
 @_model_option
-def validate(mix_spec, preset, scene, engine, engine_path, mix_file, jobs, out, model_path):
+def validate(mix_spec, preset, scene, engine, engine_path, mix_file, fill_from, jobs, out,
+             model_path):
     """Simulated results next to the published experiments, for every scene given."""
     from . import validate as va
     model = _model(model_path)
-    cases = _batch_cases(mix_spec, preset, scene, engine, engine_path, mix_file, model=model)
+    cases = _batch_cases(mix_spec, preset, scene, engine, engine_path, mix_file, model=model,
+                         fill_from=fill_from)
     outcomes, wall = _run_all(cases, out, jobs, "validate")
     profile = cases[0].profile
     out.mkdir(parents=True, exist_ok=True)
@@ -547,7 +576,8 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, jobs, out, 
             continue
         stats = va.statistics(df)
         stem = out / (f"validate-{name}-{preset}-{profile.key}"
-                      + (f"-{model_path.stem}" if model else ""))
+                      + (f"-{model_path.stem}" if model else "")
+                      + (f"-fill{fill_from}" if fill_from else ""))
         df.to_csv(_beside(stem, ".csv"), index=False, float_format="%.4g")
         stats.to_csv(_beside(stem, "-stats.csv"), index=False, float_format="%.4g")
         va.plot(df, sc, _beside(stem, ".png"), f"{profile.engine} {profile.version}, scene "

@@ -9,8 +9,13 @@ of constant depth and a width that varies with height, as the V-funnel).
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import math
+import os
+import zipfile
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -274,7 +279,43 @@ def place(column: Column | SlotColumn, psd: SizeDistribution, solid_volume: floa
 
     Largest first, so the small grains fill the gaps left by the big ones; each grain keeps
     ``clearance``·r from walls and neighbours so the engine starts with no overlap.
+
+    A placement is a pure function of its arguments and of this module's code, and costs
+    seconds to a minute at real grain sizes, for every mix, timestep and engine alike: it is
+    kept in the user's cache (``$XDG_CACHE_HOME/dem_orch/packings``) under the hash of both
+    and read back from there. A cache file that cannot be read is placed again; a cache
+    directory that cannot be written is left alone.
     """
+    key = hashlib.sha256(repr((column, psd, float(solid_volume), int(seed), float(clearance),
+                               int(max_tries))).encode())
+    key.update(Path(__file__).read_bytes())
+    path = _cache_dir() / f"{key.hexdigest()[:32]}.npz"
+    try:
+        with np.load(path) as kept:
+            positions, radii = kept["positions"], kept["radii"]
+        if radii.ndim == 1 and positions.shape == (len(radii), 3):
+            return Packing(positions, radii, psd)
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+        pass
+    packing = _place(column, psd, solid_volume, seed, clearance, max_tries)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.npz")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(tmp, positions=packing.positions, radii=packing.radii)
+        tmp.replace(path)
+    except OSError:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+    return packing
+
+
+def _cache_dir() -> Path:
+    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    return base / "dem_orch" / "packings"
+
+
+def _place(column: Column | SlotColumn, psd: SizeDistribution, solid_volume: float, seed: int,
+           clearance: float, max_tries: int) -> Packing:
     rng = np.random.default_rng(seed)
     counts = class_counts(psd, solid_volume)
     radii = np.concatenate([np.full(n, d / 2) for d, n in

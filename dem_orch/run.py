@@ -30,12 +30,12 @@ from tqdm import tqdm
 from . import __version__, meshes, stability
 from .calibration import Conditions, calibrate
 from .case import Case, Model
-from .dumps import Frame, read_frames
+from .dumps import Frame, iter_frames, read_frames
 from .engines.base import RUN_END, Resume, stage_marker
 from .errors import DumpError, EngineError, RunIncomplete, RunUnstable
 from .execute import COST_PER_PARTICLE_STEP, run_engine, stall_timeout
 from .experiments import for_mix
-from .packing import class_volume_fractions
+from .packing import Packing, class_volume_fractions
 from .report import plot_curve
 from .scenes.base import Plan
 from .vtk import motion_offset, snapshot_png, write_series
@@ -108,9 +108,11 @@ def run_case(case: Case, root: Path, force: bool = False, progress: bool = True,
     """
     ws = Workspace(case.directory(root), case.digest)
     paired_scene = case.scene.paired()
-    paired = None
-    if paired_scene is not None and (force or ws.check(case) is not None):
-        paired = run_case(replace(case, scene=paired_scene), root, progress=progress)
+    paired = fill = None
+    if force or ws.check(case) is not None:
+        if paired_scene is not None:
+            paired = run_case(replace(case, scene=paired_scene), root, progress=progress)
+        fill = settled_fill(case, root, progress)
     with ws.locked(case):
         if not force:
             problem = ws.check(case)
@@ -125,11 +127,13 @@ def run_case(case: Case, root: Path, force: bool = False, progress: bool = True,
                        "case again")
         if paired_scene is not None and paired is None:
             paired = run_case(replace(case, scene=paired_scene), root, progress=progress)
+        if fill is None:
+            fill = settled_fill(case, root, progress)
         had_result = ws.check(case) is None
         directory = ws.begin(case, fresh=force)
         t_start = time.perf_counter()
         try:
-            planned = Planned(case)
+            planned = Planned(case, fill)
             metrics = _execute(case, directory, resume=not force, progress=progress,
                                run_dir=ws.final, planned=planned)
             if paired is not None:
@@ -158,6 +162,23 @@ def run_case(case: Case, root: Path, force: bool = False, progress: bool = True,
         ws.commit(case)
         _tell_caveats(case, metrics)
         return metrics
+
+
+def settled_fill(case: Case, root: Path, progress: bool = True) -> Packing | None:
+    """The grains a case with a fill mix starts from: those of its fill source's run (under
+    ``root``, run or reused) at t = 0, filled, struck off and settled with the fill mix's
+    contacts; None for a case that fills with its own mix."""
+    source = case.fill_source()
+    if source is None:
+        return None
+    result = run_case(source, root, progress=progress)
+    path = Path(result["run_dir"]) / "frames.dump"
+    try:
+        frame = next(iter_frames(path))
+    except StopIteration:
+        raise DumpError(f"{path}: no frame; run the fill mix {source.mix.name} again with "
+                        "--force") from None
+    return Packing(frame.positions, np.asarray(frame["radius"]), source.resolve().psd)
 
 
 def _tell_caveats(case: Case, metrics: dict) -> None:
@@ -304,8 +325,9 @@ class Planned:
     """A case's model and plan, made on first use and then kept: a plan places every grain,
     so a run and the pictures drawn after it share one."""
 
-    def __init__(self, case: Case) -> None:
+    def __init__(self, case: Case, fill: Packing | None = None) -> None:
         self.case = case
+        self.fill = fill
 
     @cached_property
     def model(self) -> Model:
@@ -313,7 +335,8 @@ class Planned:
 
     @cached_property
     def plan(self) -> Plan:
-        return self.case.scene.plan(self.model)
+        plan = self.case.scene.plan(self.model)
+        return plan if self.fill is None else replace(plan, packing=self.fill)
 
 
 def _execute(case: Case, directory: Path, resume: bool = True, progress: bool = True,

@@ -45,7 +45,7 @@ def _make_case(profile, mix="B1", scene="slump_small", preset="test", seed=1, **
                 glass=materials["glass"], steel=materials["steel"], psd=load_psd(), seed=seed)
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def make_case():
     """Builds a Case: (profile, mix, scene, preset, seed, **fidelity overrides)."""
     return _make_case

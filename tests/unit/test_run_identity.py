@@ -195,3 +195,21 @@ def test_calibration_key_follows_the_calibration_templates(templates, name):
 def test_calibration_key_is_the_same_for_every_scene_of_one_grain_and_impact():
     # The J-Ring's collisions are the slump's: same grains, modulus, timestep and speed.
     assert calibration_key(jring()) == calibration_key(case())
+
+
+def test_a_case_filled_with_its_own_mix_is_the_ordinary_case():
+    own = case()
+    assert own.fill_source() is None
+    assert case(fill_mix=load_mix("B1")).digest == own.digest
+    assert case(fill_mix=load_mix("B1")).directory(TEMPLATES) == own.directory(TEMPLATES)
+
+
+def test_a_shared_fill_is_part_of_the_state_point_and_names_its_source():
+    a1 = case(mix=load_mix("A1"))
+    shared = case(mix=load_mix("A1"), fill_mix=load_mix("B1"))
+    assert shared.digest != a1.digest
+    assert shared.digest != case(mix=load_mix("A1"), fill_mix=load_mix("C3")).digest
+    assert "-A1-fillB1-" in shared.directory(TEMPLATES).name
+    source = shared.fill_source()
+    # The source is the same state point with the fill mix, filling with its own.
+    assert source.digest == case().digest
