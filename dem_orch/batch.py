@@ -184,10 +184,12 @@ def _waiting_for_fill(cases: list[Case]) -> dict[int, list[int]]:
     """Index of a case → the indices of the cases that start from its fill. Submitted
     together, they would each run the fill case themselves or wait for its lock, holding a
     worker idle; held back until it is done, they run on warm fills."""
-    index = {c.digest: i for i, c in enumerate(cases)}
+    sources = [c.fill_source() if isinstance(c, Case) else None for c in cases]
+    if not any(sources):
+        return {}
+    index = {c.digest: i for i, c in enumerate(cases) if isinstance(c, Case)}
     waiting: dict[int, list[int]] = {}
-    for i, c in enumerate(cases):
-        source = c.fill_source()
+    for i, source in enumerate(sources):
         if source is not None and source.digest in index:
             waiting.setdefault(index[source.digest], []).append(i)
     return waiting
@@ -200,9 +202,10 @@ def run_batch(cases: Iterable[Case], root: Path, jobs: int | None = None, force:
     """Run every case (reusing finished ones), ``jobs`` at a time; results in input order.
 
     The executor is ``executor_factory(jobs)`` where given, else the one ``executor`` and
-    ``scheduler`` name (see :func:`choose_executor`). A case that fails, whose worker is
-    lost, or that meets a fault of the code, is reported in its Outcome and does not stop the
-    others.
+    ``scheduler`` name (see :func:`choose_executor`). A case that starts from the fill of
+    another case of the batch (``Case.fill_source``) is submitted once that one is done. A
+    case that fails, whose worker is lost, or that meets a fault of the code, is reported in
+    its Outcome and does not stop the others.
     """
     cases = list(cases)
     # Workers may start in another directory, or on another node of a shared file system.
