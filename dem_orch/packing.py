@@ -293,7 +293,8 @@ def place(column: Column | SlotColumn, psd: SizeDistribution, solid_volume: floa
     try:
         with np.load(path) as kept:
             positions, radii = kept["positions"], kept["radii"]
-        if radii.ndim == 1 and positions.shape == (len(radii), 3):
+        if (radii.ndim == 1 and positions.shape == (len(radii), 3)
+                and np.isfinite(positions).all() and (radii > 0).all()):
             return Packing(positions, radii, psd)
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
         pass

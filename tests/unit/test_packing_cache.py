@@ -64,10 +64,15 @@ def _load(path):
         return {"positions": f["positions"], "radii": f["radii"]}
 
 
-def test_wrong_arrays_in_a_cache_file_are_placed_again(cache):
+@pytest.mark.parametrize("positions, radii", [
+    (np.zeros((2, 2)), np.full(5, 0.004)),                # shapes that do not match
+    (np.full((5, 3), np.nan), np.full(5, 0.004)),         # not finite
+    (np.zeros((5, 3)), np.zeros(5)),                      # no size
+], ids=["shape", "nan", "zero radius"])
+def test_wrong_arrays_in_a_cache_file_are_placed_again(cache, positions, radii):
     fresh = place(COLUMN, PSD, SOLID, 6)
     (path,) = cache.glob("*.npz")
-    np.savez(path.with_suffix(""), positions=np.zeros((2, 2)), radii=np.zeros(5))
+    np.savez(path.with_suffix(""), positions=positions, radii=radii)
     assert _same(place(COLUMN, PSD, SOLID, 6), fresh)
 
 
