@@ -237,11 +237,12 @@ def _run(scene, mix, preset, size_scale, shear_modulus, dt_fraction, dump_interv
 
     from .report import summary_table
     from .run import run_case
+    fill = _fill_mix(fill_from, mix_file)
     case = _case(mix, scene, preset, engine, engine_path, seed,
                  {"size_scale": size_scale, "shear_modulus": shear_modulus,
                   "dt_fraction": dt_fraction, "dump_interval": dump_interval},
                  mix_file, settings, _model(model_path))
-    case = replace(case, processes=processes, fill_mix=_fill_mix(fill_from, mix_file))
+    case = replace(case, processes=processes, fill_mix=fill)
     metrics = run_case(case, out, force=force, vtk=vtk)
     click.echo(summary_table(metrics, case.scene))
 
@@ -420,13 +421,13 @@ def _batch_cases(mix_spec, preset, scene, engine, engine_path, mix_file, seeds=(
 
     from .mixes import load_mix
     names = _mix_names(mix_spec, mix_file)
+    fill = _fill_mix(fill_from, mix_file)
     cases = []
     for scene_name in [n.strip() for n in scene.split(",") if n.strip()]:
         first = _case(names[0], scene_name, preset, engine, engine_path, seeds[0], {},
                       mix_file)
         first.scene.check(first.resolve())
         mixes = [load_mix(name, mix_file) for name in names]
-        fill = _fill_mix(fill_from, mix_file)
         cases += [replace(first, mix=model.apply(m) if model else m, seed=seed, fill_mix=fill)
                   for m in mixes for seed in seeds]
     return cases

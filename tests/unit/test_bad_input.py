@@ -33,6 +33,7 @@ HEADER = MIXES.splitlines()[0]
 # (id, extra CLI arguments or a builder taking tmp_path, expected words of the message)
 CASES_TABLE = [
     ("unknown mix", ["--mix", "Z9"], ["unknown mix 'Z9'", "B1"]),
+    ("unknown fill mix", ["--fill-from", "Z9"], ["unknown mix 'Z9'", "B1"]),
     ("missing mix", [], ["Missing option '--mix'"]),
     ("unknown preset", ["--fidelity", "ultra"], ["unknown fidelity preset 'ultra'", "default"]),
     ("size scale 0", ["--size-scale", "0"], ["size_scale = 0.0", "0.25 <= size_scale <= 4"]),
@@ -189,3 +190,18 @@ def markdown_table() -> str:
 
 if __name__ == "__main__":
     print(markdown_table())
+
+
+@pytest.mark.parametrize("command", [
+    ["regress", "--scene", "slump_small", "--preset", "test", "--update-goldens"],
+    ["scatter", "--scene", "slump_small", "--preset", "test"],
+], ids=["regress --update-goldens", "scatter"])
+def test_goldens_and_scatter_refuse_a_shared_fill(command, capsys, monkeypatch):
+    """Goldens and the scatter behind their tolerances are of runs on their own fills."""
+    monkeypatch.setattr(shutil, "which", lambda *a, **k: None)
+    monkeypatch.setenv("DEM_ORCH_LMP", "/nonexistent/lmp-should-not-run")
+    with pytest.raises(SystemExit) as exit_:
+        main([*command, "--fill-from", "B1"])
+    assert exit_.value.code not in (0, None)
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "--fill-from" in lines[0] and "own" in lines[0], lines
