@@ -35,7 +35,6 @@ import fcntl
 import hashlib
 import json
 import math
-import os
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -45,6 +44,7 @@ from .engines.lammps import Contact
 from .engines.profiles import EngineProfile
 from .errors import EngineError, RunUnstable
 from .execute import run_scratch
+from .paths import user_cache
 from .stability import safer_dt_fraction
 from .workspace import notice, write_atomic
 
@@ -128,8 +128,7 @@ def measure_restitution(profile: EngineProfile, kind: str, contact: Contact,
 
 
 def _cache_path() -> Path:
-    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
-    return base / "dem_orch" / "calibration.json"
+    return user_cache() / "calibration.json"
 
 
 def _state(profile: EngineProfile, kind: str, contact: Contact, cond: Conditions) -> dict:

@@ -21,6 +21,7 @@ import numpy as np
 
 from .errors import InputError
 from .mixes import SizeDistribution
+from .paths import user_cache
 
 
 @dataclass(frozen=True)
@@ -289,7 +290,7 @@ def place(column: Column | SlotColumn, psd: SizeDistribution, solid_volume: floa
     key = hashlib.sha256(repr((column, psd, float(solid_volume), int(seed), float(clearance),
                                int(max_tries))).encode())
     key.update(Path(__file__).read_bytes())
-    path = _cache_dir() / f"{key.hexdigest()[:32]}.npz"
+    path = user_cache() / "packings" / f"{key.hexdigest()[:32]}.npz"
     try:
         with np.load(path) as kept:
             positions, radii = kept["positions"], kept["radii"]
@@ -310,9 +311,6 @@ def place(column: Column | SlotColumn, psd: SizeDistribution, solid_volume: floa
     return packing
 
 
-def _cache_dir() -> Path:
-    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
-    return base / "dem_orch" / "packings"
 
 
 def _place(column: Column | SlotColumn, psd: SizeDistribution, solid_volume: float, seed: int,
