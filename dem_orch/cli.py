@@ -619,6 +619,11 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, fill_from, 
 @click.option("--seed", "sampler_seed", type=int, default=1, show_default=True,
               help="the sampler's seed: the same seed asks the same questions, so a killed "
                    "fit resumes from its cached runs")
+@click.option("--method", type=click.Choice(["surface", "tpe"]), default="surface",
+              show_default=True,
+              help="surface: a seeded Sobol design and quadratic response surfaces, the "
+                   "same design for every fold, so the folds reuse the full fit's runs; "
+                   "tpe: Optuna's adaptive sampler, a run per trial and fold")
 @options(_engine_options)
 @click.option("--mix-file", type=click.Path(path_type=Path), default=None,
               help="mixes CSV (default: cases/mixes.csv)")
@@ -626,10 +631,11 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, fill_from, 
 @click.option("--write", "model_out", type=click.Path(dir_okay=False, path_type=Path),
               default=Path("calibrated.toml"), show_default=True,
               help="the fitted model, for --model")
-def fit(scene, preset, mix_spec, factor_specs, trials, folds, sampler_seed, engine,
+def fit(scene, preset, mix_spec, factor_specs, trials, folds, sampler_seed, method, engine,
         engine_path, mix_file, jobs, out, model_out):
     """Fit model factors (scales on mix parameters) to the published experiments, and
     report their error on mixes held out of the fit (k-fold over the mixes)."""
+    import math
     from dataclasses import replace
 
     from . import fit as ft
@@ -651,12 +657,15 @@ def fit(scene, preset, mix_spec, factor_specs, trials, folds, sampler_seed, engi
         raise InputError(f"mixes {', '.join(missing)} have no experiments for scene "
                          f"{sc.name}; fit on {', '.join(with_data)}")
     ft.folds(mixes, folds)
+    ft.check_trials(method, trials, len(factors))
     first.scene.check(first.resolve())
     raw = {m: load_mix(m, mix_file) for m in mixes}
     ctx = click.get_current_context()
-    n_runs = [0]
+    questions, asked = [0], set()
 
     def evaluate(values, names):
+        questions[0] += len(names)
+        asked.update((tuple(sorted(values.items())), m) for m in names)
         model = ft.Model(values)
         results, cases = {}, []
         for m in names:
@@ -667,7 +676,6 @@ def fit(scene, preset, mix_spec, factor_specs, trials, folds, sampler_seed, engi
         outcomes = run_batch(cases, out, jobs=jobs, desc="fit",
                              executor=ctx.meta.get("dem_orch.executor"),
                              scheduler=ctx.meta.get("dem_orch.scheduler"))
-        n_runs[0] += len(cases)
         for o in outcomes:
             if o.error:
                 click.echo(f"  {o.case.mix.name} at {values}: failed: {o.error}", err=True)
@@ -676,22 +684,26 @@ def fit(scene, preset, mix_spec, factor_specs, trials, folds, sampler_seed, engi
 
     cv = ft.cross_validate(evaluate, mixes, factors, sc, trials, folds, sampler_seed,
                            {"scene": sc.name, "preset": preset,
-                            "engine": first.profile.key})
+                            "engine": first.profile.key}, method)
     model = cv.model
     model.write(model_out)
     for i, (part, f) in enumerate(zip(ft.folds(mixes, folds), cv.fold_fits), start=1):
         click.echo(f"fold {i}: fitted without {', '.join(part)}: "
                    + ", ".join(f"{k} ×{v:.3g}" for k, v in f.factors.items())
-                   + f" (error {100 * f.error:.1f} % on the mixes fitted; "
-                   f"{int(f.trials['failed'].astype(bool).sum())} of {len(f.trials)} "
-                   "trials failed)")
+                   + " (error on the mixes fitted: "
+                   + (f"{100 * f.error:.1f} %" if math.isfinite(f.error) else
+                      f"{100 * f.predicted_error:.1f} % predicted by the surfaces")
+                   + f"; {int(f.trials['failed'].astype(bool).sum())} of {len(f.trials)} "
+                   "questions failed)")
     click.echo("fitted on all mixes: " + ", ".join(
         f"{k} ×{v:.3g} ± {model.spread[k]:.2g}" for k, v in model.factors.items())
         + f" (error {100 * model.fitted_on['error']:.1f} %)")
     click.echo(f"held-out error {100 * model.held_out_error:.1f} % (each mix predicted by "
                f"factors fitted without it); measured parameters as they are: "
                f"{100 * model.raw_error:.1f} %")
-    click.echo(f"{n_runs[0]} runs asked for (finished ones reused); written: {model_out}")
+    click.echo(f"{len(asked)} distinct runs for {questions[0]} questions (a question "
+               f"asked again, or answered before this fit, is read from disk); written: "
+               f"{model_out}")
 
 
 @cli.command()

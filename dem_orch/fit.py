@@ -7,17 +7,31 @@ mix explicitly (``--model calibrated.toml``), never by default. Its runs are ord
 the scaled mixes: their parameters, and so their run directories' hashes, differ from the
 measured mix's, so a fitted run never passes for a raw one.
 
-The fit (:func:`fit`) searches the factors' ranges (log-uniform: a factor scales) with
-Optuna's TPE sampler, seeded, minimising the mean absolute relative deviation from the
-experiments over the chosen mixes and quantities (``validate.compare``). Each trial is one
-batch of cached runs, so a fit that is killed resumes by asking the same seeded questions and
-finding their answers on disk. A trial a run of which fails (an unstable setting, a factor
-that leaves a parameter's physical range) is recorded as failed and the search goes on.
+The fit (:func:`fit`) minimises the mean absolute relative deviation from the experiments
+over the chosen mixes and quantities (``validate.compare``), searching the factors' ranges
+log-uniformly (a factor scales). Every question it asks is one batch of cached runs, so a
+fit that is killed resumes by asking the same seeded questions and finding their answers on
+disk. A run that fails (an unstable setting, a factor that leaves a parameter's physical
+range) is recorded as failed and the search goes on. Two methods (:data:`METHODS`):
+
+``surface`` (the default) runs a scrambled Sobol design (``scipy.stats.qmc``, seeded) of
+``trials`` points, fits each mix's compared metrics by a quadratic response surface in the
+logarithms of the factors (a power law is a plane there), and minimises the error the
+surfaces predict (``scipy.optimize``); the optimum is then run. The design does not depend
+on the mixes, so every fit with the same seed asks the same design questions, and a surface
+averages the seed-to-seed scatter that picking the best single run would fit.
+
+``tpe`` runs Optuna's tree-structured Parzen estimator, seeded: every trial is a run of the
+mixes, and it adapts to their answers, so each fold's fit asks questions of its own.
 
 Cross-validation (:func:`cross_validate`): the mixes are dealt into k folds; each fold is
 predicted by factors fitted on the other folds, and the mean absolute deviation of those
-held-out predictions is the error a user should expect on a new mix. The factors reported
-are fitted on all the mixes, with their spread over the k fold fits as their uncertainty.
+held-out predictions, run, is the error a user should expect on a new mix. The factors
+reported are fitted on all the mixes, with their spread over the k fold fits as their
+uncertainty. The fit on all mixes runs first; with ``surface`` each fold's design is then on
+disk, and a cross-validated fit costs (trials + 3) × mixes runs (design, the optimum, the
+held-out predictions, the measured parameters), against about (k + 1) × trials × mixes with
+``tpe``. At ``ci`` a full slump is one to two minutes a run.
 """
 
 from __future__ import annotations
@@ -44,6 +58,8 @@ MODEL_VERSION = 1
 #: the objective a failed trial reports to the sampler, beside its infeasibility: worse
 #: than any deviation a run that finished gives (1000 %)
 FAILED_ERROR = 10.0
+#: the fit's methods (module docstring)
+METHODS = ("surface", "tpe")
 #: factors → {mix name: metrics, or None where that mix's run failed}
 Evaluate = Callable[[dict[str, float], list[str]], dict[str, dict | None]]
 
@@ -154,16 +170,158 @@ def error(results: dict[str, dict], scene) -> float:
 
 @dataclass
 class Fit:
-    """The best factors found, their error, and every trial (factors, error, failed mixes)."""
+    """The best factors found, their error (run; NaN where the optimum was not run), the
+    error the surfaces predicted for them (``surface`` only), and every question asked
+    (factors, error, failed mixes, kind: design, optimum or trial)."""
 
     factors: dict[str, float]
     error: float
     trials: pd.DataFrame
+    predicted_error: float = float("nan")
 
 
 def fit(evaluate: Evaluate, mixes: list[str], factors: list[Factor], scene, trials: int,
-        seed: int = 1) -> Fit:
-    """Factors minimising the error on ``mixes`` over ``trials`` seeded TPE trials."""
+        seed: int = 1, method: str = "surface", run_optimum: bool = True) -> Fit:
+    """Factors minimising the error on ``mixes``, by ``method`` (one of :data:`METHODS`)
+    with ``trials`` seeded questions; with ``surface``, the optimum is run when
+    ``run_optimum``."""
+    check_trials(method, trials, len(factors))
+    if method == "surface":
+        return _fit_surface(evaluate, mixes, factors, scene, trials, seed, run_optimum)
+    return _fit_tpe(evaluate, mixes, factors, scene, trials, seed)
+
+
+def check_trials(method: str, trials: int, n_factors: int) -> None:
+    """InputError unless ``trials`` questions are enough for ``method`` with ``n_factors``:
+    a response surface needs two runs more than a plane has coefficients."""
+    if method not in METHODS:
+        raise InputError(f"fit method {method!r} is not known; use one of {', '.join(METHODS)}")
+    least = n_factors + 3 if method == "surface" else 1
+    if trials < least:
+        raise InputError(f"--trials {trials}: the {method} method needs at least {least} for "
+                         f"{n_factors} factor{'s' * (n_factors != 1)}; raise --trials")
+
+
+def _ask(evaluate: Evaluate, values: dict, mixes: list[str], scene, kind: str
+         ) -> tuple[dict, dict]:
+    """The answers to one question, and its row of the trials table."""
+    results = evaluate(values, mixes)
+    failed = sorted(m for m, r in results.items() if r is None)
+    err = error({m: r for m, r in results.items() if r is not None}, scene)
+    bad = bool(failed) or not math.isfinite(err)
+    return results, values | {"error": float("nan") if bad else err,
+                              "failed": ",".join(failed), "kind": kind}
+
+
+def _no_success(trials: int) -> InputError:
+    return InputError(f"every one of the {trials} trials failed (see the runs' errors); "
+                      "narrow the factors' ranges")
+
+
+def design(factors: list[Factor], n: int, seed: int) -> list[dict[str, float]]:
+    """``n`` points of a scrambled Sobol design over the factors' ranges, log-uniform;
+    the same for the same factors, ``n`` and ``seed``."""
+    import warnings
+
+    from scipy.stats import qmc
+
+    with warnings.catch_warnings():
+        # A length that is not a power of two balances the design a little less.
+        warnings.simplefilter("ignore")
+        u = qmc.Sobol(d=len(factors), scramble=True, seed=seed).random(n)
+    lo = np.log([f.low for f in factors])
+    hi = np.log([f.high for f in factors])
+    return [{f.name: float(np.exp(v)) for f, v in zip(factors, lo + row * (hi - lo))}
+            for row in u]
+
+
+def _terms(x: np.ndarray, quadratic: bool) -> np.ndarray:
+    """The response surface's regressors of log-factor rows ``x``: 1, x_i and, when
+    ``quadratic``, x_i·x_j for i ≤ j."""
+    cols = [np.ones(len(x))] + [x[:, i] for i in range(x.shape[1])]
+    if quadratic:
+        cols += [x[:, i] * x[:, j] for i in range(x.shape[1]) for j in range(i, x.shape[1])]
+    return np.column_stack(cols)
+
+
+@dataclass
+class Surface:
+    """Each mix's compared metrics as exp(polynomial in the log factors), least squares
+    over the runs that gave a positive finite value. Quadratic where the runs outnumber its
+    coefficients by two, linear where they outnumber the plane's by two, else that metric
+    is not predicted (and drops out of the error, as a missing metric does)."""
+
+    names: list[str]
+    fits: dict[str, dict[str, tuple[np.ndarray, bool]]]
+
+    @classmethod
+    def from_runs(cls, points: list[dict], answers: list[dict], metrics: list[str]
+                  ) -> "Surface":
+        names = list(points[0])
+        x_all = np.log([[p[n] for n in names] for p in points])
+        d = len(names)
+        fits: dict[str, dict] = {}
+        for mix in answers[0]:
+            fits[mix] = {}
+            for metric in metrics:
+                y = np.array([a[mix].get(metric, np.nan) if a.get(mix) else np.nan
+                              for a in answers], dtype=float)
+                ok = np.isfinite(y) & (y > 0)
+                n = int(ok.sum())
+                for quadratic, size in ((True, 1 + d + d * (d + 1) // 2), (False, 1 + d)):
+                    if n >= size + 2:
+                        coef, *_ = np.linalg.lstsq(_terms(x_all[ok], quadratic),
+                                                   np.log(y[ok]), rcond=None)
+                        fits[mix][metric] = (coef, quadratic)
+                        break
+        return cls(names, fits)
+
+    def predict(self, values: dict[str, float]) -> dict[str, dict]:
+        x = np.log([[values[n] for n in self.names]])
+        return {mix: {metric: float(np.exp(_terms(x, quad) @ coef)[0])
+                      for metric, (coef, quad) in per.items()}
+                for mix, per in self.fits.items()}
+
+
+def _fit_surface(evaluate, mixes, factors, scene, trials, seed, run_optimum) -> Fit:
+    from scipy.optimize import minimize
+
+    from .validate import quantities
+
+    points = design(factors, trials, seed)
+    asked = [_ask(evaluate, p, mixes, scene, "design") for p in points]
+    rows = [row for _, row in asked]
+    done = [(p, row) for p, row in zip(points, rows) if math.isfinite(row["error"])]
+    if not done:
+        raise _no_success(trials)
+    surface = Surface.from_runs(points, [res for res, _ in asked],
+                                list(quantities(scene).values()))
+    lo = np.log([f.low for f in factors])
+    hi = np.log([f.high for f in factors])
+
+    def predicted(x):
+        err = error(surface.predict({f.name: float(np.exp(v)) for f, v in zip(factors, x)}),
+                    scene)
+        return err if math.isfinite(err) else FAILED_ERROR
+
+    # The error is a mean of absolute values: a derivative-free search, started from the
+    # design point the surfaces rate best, inside the ranges.
+    x0 = min((np.log([p[f.name] for f in factors]) for p, _ in done), key=predicted)
+    res = minimize(predicted, x0, method="Powell", bounds=list(zip(lo, hi)))
+    x = res.x if res.fun <= predicted(x0) else x0
+    best = {f.name: float(np.exp(v)) for f, v in zip(factors, np.clip(x, lo, hi))}
+    guess = predicted(np.log([best[f.name] for f in factors]))
+    if not run_optimum:
+        return Fit(best, float("nan"), pd.DataFrame(rows), guess)
+    _, row = _ask(evaluate, best, mixes, scene, "optimum")
+    rows.append(row)
+    if not math.isfinite(row["error"]):
+        # The surfaces' optimum failed where it was run: the best design run stands.
+        best, row = min(done, key=lambda pr: pr[1]["error"])
+    return Fit(best, float(row["error"]), pd.DataFrame(rows), guess)
+
+
+def _fit_tpe(evaluate, mixes, factors, scene, trials, seed) -> Fit:
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.ERROR)
@@ -172,18 +330,15 @@ def fit(evaluate: Evaluate, mixes: list[str], factors: list[Factor], scene, tria
     def objective(trial):
         values = {f.name: trial.suggest_float(f.name, f.low, f.high, log=True)
                   for f in factors}
-        results = evaluate(values, mixes)
-        failed = sorted(m for m, r in results.items() if r is None)
-        err = error({m: r for m, r in results.items() if r is not None}, scene)
-        bad = bool(failed) or not math.isfinite(err)
-        rows.append(values | {"error": float("nan") if bad else err,
-                              "failed": ",".join(failed)})
+        _, row = _ask(evaluate, values, mixes, scene, "trial")
+        rows.append(row)
+        bad = not math.isfinite(row["error"])
         # A failed trial is infeasible to the sampler, which then learns to avoid its
         # region (a trial merely dropped would leave that region looking unexplored, and
         # TPE samples it again and again); it is never the best.
         trial.set_user_attr("failed", bad)
         trial.set_constraint("failed", 1.0 if bad else 0.0)
-        return FAILED_ERROR if bad else err
+        return FAILED_ERROR if bad else row["error"]
 
     sampler = optuna.samplers.TPESampler(seed=seed, n_startup_trials=min(5, trials))
     study = optuna.create_study(direction="minimize", sampler=sampler)
@@ -191,8 +346,7 @@ def fit(evaluate: Evaluate, mixes: list[str], factors: list[Factor], scene, tria
     done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE
             and not t.user_attrs["failed"]]
     if not done:
-        raise InputError(f"every one of the {trials} trials failed (see the runs' errors); "
-                         "narrow the factors' ranges")
+        raise _no_success(trials)
     best = min(done, key=lambda t: t.value)
     return Fit(dict(best.params), float(best.value), pd.DataFrame(rows))
 
@@ -216,22 +370,25 @@ class CrossValidation:
 
 
 def cross_validate(evaluate: Evaluate, mixes: list[str], factors: list[Factor], scene,
-                   trials: int, k: int, seed: int = 1, fitted_on: dict | None = None
-                   ) -> CrossValidation:
-    """Fit on all but one fold, predict that fold, for each of ``k`` folds; then fit on all
-    ``mixes`` (module docstring)."""
+                   trials: int, k: int, seed: int = 1, fitted_on: dict | None = None,
+                   method: str = "surface") -> CrossValidation:
+    """Fit on all ``mixes``; then, for each of ``k`` folds, fit on the other folds and run
+    that fold at the factors found (module docstring)."""
     parts = folds(mixes, k)
+    final = fit(evaluate, mixes, factors, scene, trials, seed, method)
     fold_fits, held = [], {}
-    for i, test in enumerate(parts):
+    for test in parts:
         train = [m for m in mixes if m not in test]
-        f = fit(evaluate, train, factors, scene, trials, seed + 1 + i)
+        # A fold's own optimum is not run on its training mixes: only its prediction of
+        # the held-out ones is.
+        f = fit(evaluate, train, factors, scene, trials, seed, method, run_optimum=False)
         fold_fits.append(f)
         held |= {m: r for m, r in evaluate(f.factors, test).items() if r is not None}
-    final = fit(evaluate, mixes, factors, scene, trials, seed)
     raw = {m: r for m, r in evaluate({}, mixes).items() if r is not None}
     spread = {f.name: float(np.std([ff.factors[f.name] for ff in fold_fits], ddof=1))
               for f in factors}
     model = Model(final.factors, spread, error(held, scene), error(raw, scene),
                   (fitted_on or {}) | {"mixes": list(mixes), "folds": k, "trials": trials,
-                                       "seed": seed, "error": final.error})
+                                       "seed": seed, "method": method,
+                                       "error": final.error})
     return CrossValidation(model, fold_fits, held, raw)

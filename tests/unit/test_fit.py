@@ -37,29 +37,71 @@ def response(calls=None, bias=1.1, power=-0.5, unstable_above=None):
 
 
 def test_the_fit_finds_the_factor_that_removes_the_bias():
-    f = ft.fit(response(), MIXES, [ft.Factor("gamma", 0.25, 4.0)], SCENE, trials=30)
-    assert f.factors["gamma"] == pytest.approx(1.21, rel=0.05)
-    assert f.error < 0.01
-    assert len(f.trials) == 30 and set(f.trials.columns) == {"gamma", "error", "failed"}
+    for method, trials in (("surface", 8), ("tpe", 30)):
+        f = ft.fit(response(), MIXES, [ft.Factor("gamma", 0.25, 4.0)], SCENE, trials=trials,
+                   method=method)
+        assert f.factors["gamma"] == pytest.approx(1.21, rel=0.05), method
+        assert f.error < 0.01
+        # The surface method runs its optimum after the design.
+        assert len(f.trials) == trials + (method == "surface")
+        assert set(f.trials.columns) == {"gamma", "error", "failed", "kind"}
 
 
 def test_cross_validation_predicts_held_out_mixes_and_reports_the_raw_error():
     calls = []
+    n = 8
     cv = ft.cross_validate(response(calls), MIXES, [ft.Factor("gamma", 0.25, 4.0)], SCENE,
-                           trials=30, k=3)
+                           trials=n, k=3)
     m = cv.model
     assert m.raw_error == pytest.approx(0.1)
-    assert m.held_out_error < 0.02
-    assert m.factors["gamma"] == pytest.approx(1.21, rel=0.05)
-    assert m.spread["gamma"] < 0.1
-    # Each fold was fitted without its mixes and then asked only about them.
-    # Five mixes in three folds: fits on three or four, held-out questions on one or two.
-    held = [mixes for values, mixes in calls if len(mixes) <= 2 and values]
-    assert sorted(sum(held, [])) == sorted(MIXES)
-    for part, f in zip(ft.folds(MIXES, 3), cv.fold_fits):
-        assert not set(part) & set(sum([mx for v, mx in calls if v == f.factors
-                                        and len(mx) >= 3], []))
+    assert m.held_out_error < 0.005
+    assert m.factors["gamma"] == pytest.approx(1.21, rel=0.01)
+    assert m.spread["gamma"] < 0.01
     assert m.fitted_on["mixes"] == MIXES and m.fitted_on["folds"] == 3
+    assert m.fitted_on["method"] == "surface"
+    key = lambda v: tuple(sorted(v.items()))  # noqa: E731
+    # The questions in order: the full fit's design on every mix and its optimum; then
+    # per fold its design on the other folds' mixes and its optimum on its own mixes only;
+    # last the measured parameters.
+    design = [key(v) for v, _ in calls[:n]]
+    assert len(set(design)) == n and all(mx == MIXES for _, mx in calls[:n + 1])
+    at = n + 1
+    for part, f in zip(ft.folds(MIXES, 3), cv.fold_fits):
+        train = [mx for mx in MIXES if mx not in part]
+        assert [key(v) for v, _ in calls[at:at + n]] == design
+        assert all(mx == train for _, mx in calls[at:at + n])
+        assert calls[at + n] == (f.factors, part)
+        assert f.error != f.error and f.predicted_error < 0.01    # not run there: NaN
+        at += n + 1
+    assert calls[at:] == [({}, MIXES)]
+
+
+def test_the_surfaces_average_the_scatter_that_picking_the_best_run_would_fit():
+    """The same response with a seed-to-seed scatter of 3 % on every run: the surfaces'
+    optimum is near 1.21, closer than the best single design run."""
+    import numpy as np
+    rng = np.random.default_rng(7)
+    clean = response()
+
+    def noisy(values, mixes):
+        return {m: {k: v * (1 + 0.03 * rng.standard_normal()) for k, v in r.items()}
+                for m, r in clean(values, mixes).items()}
+    f = ft.fit(noisy, MIXES, [ft.Factor("gamma", 0.25, 4.0)], SCENE, trials=16)
+    design = f.trials[f.trials["kind"] == "design"]
+    best_run = design.loc[design["error"].idxmin(), "gamma"]
+    assert f.factors["gamma"] == pytest.approx(1.21, rel=0.05)
+    assert abs(np.log(f.factors["gamma"] / 1.21)) < abs(np.log(best_run / 1.21))
+
+
+def test_an_unknown_method_is_refused_in_one_line():
+    with pytest.raises(InputError, match="fit method 'grid' is not known; use one of "
+                                         "surface, tpe"):
+        ft.fit(response(), MIXES, [ft.Factor("gamma", 0.25, 4.0)], SCENE, trials=3,
+               method="grid")
+    with pytest.raises(InputError, match="--trials 4: the surface method needs at least 5 "
+                                         "for 2 factors; raise --trials"):
+        ft.fit(response(), MIXES, [ft.Factor("gamma", 0.25, 4.0), ft.Factor("mu_r", 0.5, 2)],
+               SCENE, trials=4)
 
 
 def test_a_trial_with_a_failed_run_is_recorded_and_the_search_goes_on():
@@ -118,7 +160,9 @@ def test_a_damaged_model_file_is_refused(tmp_path, text, words):
 @pytest.mark.parametrize("args, words", [
     (["--factor", "viscosity=1:2"], "unknown factor 'viscosity'"),
     (["--factor", "gamma=0.5:2", "--mixes", "A3,B1"], "mixes A3 have no experiments"),
-    (["--factor", "gamma=0.5:2", "--folds", "9"], "--folds 9: needs 2 to 6")])
+    (["--factor", "gamma=0.5:2", "--folds", "9"], "--folds 9: needs 2 to 6"),
+    (["--factor", "gamma=0.5:2", "--trials", "3"], "--trials 3: the surface method needs "
+                                                   "at least 4 for 1 factor")])
 def test_the_command_refuses_a_bad_fit_before_any_run(args, words, tmp_path):
     from click.testing import CliRunner
 
