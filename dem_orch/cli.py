@@ -613,7 +613,8 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, fill_from, 
               help="a model factor and the range of scales searched, e.g. gamma=0.25:4; "
                    "factors: gamma, mu_r, mu_s, e; repeatable")
 @click.option("--trials", type=click.IntRange(min=1), default=12, show_default=True,
-              help="trials of each fit (a trial runs every mix it fits on)")
+              help="questions of each fit, each a run of every mix it fits on: the "
+                   "design's points (surface) or the sampler's trials (tpe)")
 @click.option("--folds", type=click.IntRange(min=2), default=3, show_default=True,
               help="folds of the cross-validation over the mixes")
 @click.option("--seed", "sampler_seed", type=int, default=1, show_default=True,

@@ -35,6 +35,15 @@ steel. How each measured parameter reaches it:
   sjkr+epsd2 nor sjkr+cdt is in the build's optimised list).
 - μ_s → ``coefficientFriction``; E, ν per type, from which LIGGGHTS forms E* and G* by the
   standard Hertz–Mindlin mixing (walls included: the wall is type 2's material, no quirk).
+- The friction and rolling caps: ``tangential_reduce on`` (the last word of the pair style
+  and of the wall fix), so that both see the net normal force, Hertz minus SJKR's
+  attraction. LIGGGHTS' default caps them at μ times the Hertz force alone, which in a
+  loaded contact is the load plus the attraction at its overlap; that attraction grows with
+  the overlap (2πkR*δ), to several pull-off forces under a few grain weights. LAMMPS' JKR
+  (μ·|F_ne + 2F_pulloff|, after Marshall 2009) caps friction at μ times the load
+  plus twice the pull-off force, whatever the overlap: closer to the net force than to the
+  Hertz force. With the default, B1 at ``ci`` spread to 407 mm against LAMMPS' 489 mm; with
+  the net force, 495 mm.
 """
 
 from __future__ import annotations
@@ -56,6 +65,9 @@ from .deck import Deck, deck_meta, environment
 from .profiles import MESH_WALL_FIXES, EngineProfile
 
 COHESION = "sjkr"
+#: whether SJKR's attraction is taken off the normal force the friction and rolling caps
+#: see (module docstring)
+TANGENTIAL_REDUCE = True
 ROLLING = "epsd2"
 #: atom types of the two-body decks: the grains and the walls (the walls' material, not
 #: atoms); a scene's deck has one grain type per size class it holds (:func:`grain_types`)
@@ -98,6 +110,7 @@ class Contact:
     cohesion: str
     rolling: str
     cohesion_energy_density: float  # k, J/m³
+    tangential_reduce: bool         # friction and rolling caps on the net normal force
     hard_particles: bool            # E above the build's limit: needs `hard_particles yes`
     soft_particles: bool            # E below it: needs `soft_particles yes`
     e_eff: float                    # the pair modulus LIGGGHTS forms, Pa (checks, tests)
@@ -136,6 +149,7 @@ def contacts(mix: Mix, glass: Material, steel: Material, fidelity: Fidelity,
             mu_roll=ph.epsd2_rolling_friction_input(mu_r, r_ref, r_eff),
             cohesion=COHESION, rolling=ROLLING,
             cohesion_energy_density=ph.sjkr_cohesion_energy_density(mix.gamma, r_eff, e_eff),
+            tangential_reduce=TANGENTIAL_REDUCE,
             hard_particles=hard, soft_particles=soft, e_eff=e_eff, r_eff=r_eff,
             restitution=e_mix, pulloff_force=ph.pulloff_force(mix.gamma, r_eff, "study"))
     return out

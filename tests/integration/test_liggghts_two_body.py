@@ -1,7 +1,9 @@
 """Two-body tests on LIGGGHTS: the build's version is read, the calibrated
-coefficientRestitution reproduces the mix's restitution with SJKR cohesion on, and the
-SJKR mapping reproduces the study's pull-off force."""
+coefficientRestitution reproduces the mix's restitution with SJKR cohesion on, the SJKR
+mapping reproduces the study's pull-off force, and a sliding grain's friction comes from the
+net normal force."""
 
+import math
 import re
 from dataclasses import replace
 
@@ -100,3 +102,80 @@ def test_engine_errors_quote_the_engine(profile, b1):
     _, c, cond = b1
     with pytest.raises(EngineError, match=r"ERROR: 0\.05 < coefficientRestitution <= 1"):
         measure_restitution(profile, "pp", replace(c["pp"], damping_input=0.01), cond)
+
+
+#: a sphere resting on the plate, kept from turning (``fix nve``), pushed sideways by a
+#: constant force once it has settled; prints its sideways velocity
+SLIDE = """{%- import "_contact.j2" as contact with context -%}
+units           si
+atom_style      granular
+atom_modify     map array
+boundary        f f f
+newton          off
+communicate     single vel yes
+region          box block {{ box.lo|g }} {{ box.hi|g }} {{ box.lo|g }} {{ box.hi|g }} {{ box.lo|g }} {{ box.hi|g }} units box
+create_box      {{ types|length }} box
+{{ contact.materials(c, c) }}
+pair_style      gran {{ contact.model(c) }}{{ contact.settings(c) }}
+pair_coeff      * *
+fix             plate all wall/gran {{ contact.model(c) }} primitive type {{ types.steel }} zplane 0.0{{ contact.settings(c) }}
+create_atoms    {{ types.glass }} single 0 0 {{ radius|g }} units box
+set             atom 1 diameter {{ (2 * radius)|g }} density {{ density|g }}
+neighbor        {{ (radius / 2)|g }} bin
+neigh_modify    delay 0
+timestep        {{ dt|g }}
+fix             gravity all gravity {{ g|g }} vector 0 0 -1
+fix             integrate all nve
+variable        vx equal vx[1]
+thermo_style    custom step v_vx
+thermo_modify   format float %.9g
+thermo          {{ every }}
+run             {{ settle }}
+fix             push all addforce {{ push|g }} 0 0
+run             {{ steps }}
+"""
+
+
+def _slide_acceleration(profile, contact, radius, density, push, dt, settle, steps, every):
+    from dem_orch.engines.base import collision_box
+    from dem_orch.engines.deck import Deck, environment
+    from dem_orch.execute import run_scratch
+    ctx = {"c": contact, "radius": radius, "density": density, "dt": dt, "g": ph.G_EARTH,
+           "push": push, "settle": settle, "steps": steps, "every": every,
+           "box": collision_box(radius), "types": liggghts.TYPES,
+           "tables": liggghts.material_tables(contact, contact)}
+    deck = Deck("slide.in", environment("liggghts").from_string(SLIDE).render(ctx))
+    rows = liggghts.LiggghtsTemplate.thermo_rows(run_scratch(profile, deck), 2)
+    late = [(step * dt, v) for step, v in rows if step >= settle + steps // 2]
+    (t0, v0), (t1, v1) = late[0], late[-1]
+    return (v1 - v0) / (t1 - t0)
+
+
+@pytest.mark.parametrize("reduce", [True, False])
+def test_a_sliding_grain_feels_friction_from_the_net_normal_force(profile, b1, reduce):
+    """Pushed with twice the friction its weight can hold, a grain that cannot turn slides
+    at a = F/m − μ·N/m. N is its weight when SJKR's attraction is taken off the force the
+    friction cap sees (tangential_reduce on, the decks' setting); without that, N is the
+    Hertz force, weight plus the attraction at the resting overlap, several weights here."""
+    case, c, cond = b1
+    pw = replace(c["pw"], tangential_reduce=reduce)
+    m = ph.sphere_mass(cond.radius, cond.density)
+    weight = m * ph.G_EARTH
+    # The resting overlap: Hertz minus SJKR's k·π(2Rδ − δ²) carries the weight.
+    from scipy.optimize import brentq
+    r, k, e = pw.r_eff, pw.cohesion_energy_density, pw.e_eff
+
+    def attraction(d):
+        return k * math.pi * (2 * r * d - d * d)
+    rest = brentq(lambda d: 4 / 3 * e * math.sqrt(r) * d ** 1.5 - attraction(d) - weight,
+                  1e-12, 0.1 * r)
+    assert attraction(rest) > 2 * weight      # so that the two settings differ
+    normal = weight + (0.0 if reduce else attraction(rest))
+    push = 2 * pw.mu_s * weight
+    t_r = ph.rayleigh_time(cond.radius, cond.density, cond.shear_modulus, cond.poisson)
+    dt = 0.05 * t_r
+    a = _slide_acceleration(profile, pw, cond.radius, cond.density, push, dt,
+                            settle=int(0.02 / dt), steps=int(0.02 / dt),
+                            every=max(1, int(0.001 / dt)))
+    expected = max(0.0, (push - pw.mu_s * normal) / m)
+    assert a == pytest.approx(expected, rel=0.05, abs=0.02 * pw.mu_s * ph.G_EARTH)

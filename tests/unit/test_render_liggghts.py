@@ -35,6 +35,9 @@ DAMPING = {"pp": 0.31, "pw": 0.29}
 PRESETS = {"slump_small": "test", "jring_small": "test", "slump": "default",
            "jring": "default"}
 MODEL = "model hertz tangential history cohesion sjkr rolling_friction epsd2"
+#: the models' settings, last on a pair_style or wall line: with cohesion, the friction and
+#: rolling caps see the net normal force
+SETTINGS = " tangential_reduce on"
 
 
 def steel(deck):
@@ -157,15 +160,18 @@ def test_same_stage_lines_as_lammps(render):
 
 def test_contact_model_with_cohesion_and_rolling(render):
     text = render().text
-    assert lines_starting(text, "pair_style")[0].split(None, 1)[1] == "gran " + MODEL
+    assert lines_starting(text, "pair_style")[0].split(None, 1)[1] == "gran " + MODEL + SETTINGS
     walls = lines_starting(text, "fix             walls")
-    assert walls and all(f"wall/gran {MODEL} mesh" in line for line in walls)
+    assert walls and all(f"wall/gran {MODEL} mesh" in line and line.endswith(SETTINGS)
+                         for line in walls)
 
 
 def test_no_cohesion_term_without_surface_energy(render):
     text = render(load_mix("B1").replace(gamma=0.0)).text
     assert "cohesion" not in lines_starting(text, "pair_style")[0]
     assert not any("cohesion" in line for line in lines_starting(text, "fix             walls"))
+    # Nothing to take off the normal force: no setting for it either.
+    assert "tangential_reduce" not in text
     assert "rolling_friction epsd2" in text
 
 
@@ -242,8 +248,8 @@ def test_walls_are_the_checked_meshes(render, mesh_dir):
         assert deck.files[fname] == paths[name].read_text()
     assert {f for f in deck.files if f.endswith(".stl")} == {f"wall-{n}.stl" for n in paths}
     first, second = lines_starting(text, "fix             walls")
-    assert first.endswith("mesh n_meshes 4 meshes plate cone funnel collar")
-    assert second.endswith("mesh n_meshes 2 meshes plate cone")
+    assert first.endswith("mesh n_meshes 4 meshes plate cone funnel collar" + SETTINGS)
+    assert second.endswith("mesh n_meshes 2 meshes plate cone" + SETTINGS)
 
 
 def test_stages_in_order_funnel_removed_before_the_lift(render):
@@ -368,7 +374,8 @@ def test_resume_in_the_lift_reads_the_restart_and_appends_frames(render):
     # No filling walls after the strike-off: only the plate and the cone.
     assert "funnel" not in text and "collar" not in text
     assert lines_starting(text, "fix             walls") == [
-        f"fix             walls all wall/gran {MODEL} mesh n_meshes 2 meshes plate cone"]
+        f"fix             walls all wall/gran {MODEL} mesh n_meshes 2 meshes plate cone"
+        + SETTINGS]
     # The deck still gets every mesh it reads, and a resumed run reads them again.
     assert "wall-plate.stl" in deck.files and "wall-cone.stl" in deck.files
     # Materials and models are not in LIGGGHTS restart files: they are re-issued.
@@ -416,8 +423,9 @@ def test_jring_bars_are_one_mesh_in_the_single_wall_fix(render, name, tmp_path):
     fixes = lines_starting(text, "fix             walls")
     assert fixes == [
         f"fix             walls all wall/gran {MODEL} mesh n_meshes 5 meshes plate cone "
-        "funnel collar bars",
-        f"fix             walls all wall/gran {MODEL} mesh n_meshes 3 meshes plate cone bars"]
+        "funnel collar bars" + SETTINGS,
+        f"fix             walls all wall/gran {MODEL} mesh n_meshes 3 meshes plate cone bars"
+        + SETTINGS]
     assert "unfix           bars" not in text
 
     centres, radius, height = _ring_from_toml(name)
@@ -443,7 +451,7 @@ def test_jring_resume_in_the_lift_keeps_the_bars(render):
     text = deck.text
     assert f"fix             bars all mesh/surface file wall-bars.stl type {steel(deck)}" in text
     assert lines_starting(text, "fix             walls")[0].endswith(
-        "mesh n_meshes 3 meshes plate cone bars")
+        "mesh n_meshes 3 meshes plate cone bars" + SETTINGS)
     assert "funnel" not in text and STAGE_START not in text
 
 
