@@ -441,7 +441,10 @@ def _by_scene(outcomes) -> dict[str, list]:
     return groups
 
 
-def _run_all(cases, out, jobs, desc):
+def _run_all(cases, out, jobs, desc, partial=False):
+    """Run ``cases`` as a batch; every failure is listed. Unless ``partial``, one failure
+    raises EngineError here; with it, the failures come back as a third value, for the
+    caller to report on the rest before it raises."""
     import time
 
     from .batch import run_batch
@@ -456,9 +459,16 @@ def _run_all(cases, out, jobs, desc):
     for o in failed:
         click.echo(f"  {o.case.scene.name} {o.case.mix.name} seed {o.case.seed}: failed: "
                    f"{o.error}", err=True)
+    wall = time.perf_counter() - t0
+    if partial:
+        return [o for o in outcomes if not o.error], wall, failed
     if failed:
-        raise EngineError(f"{len(failed)} of {len(outcomes)} runs failed (listed above)")
-    return outcomes, time.perf_counter() - t0
+        raise EngineError(_failed_line(failed, outcomes))
+    return outcomes, wall
+
+
+def _failed_line(failed, outcomes) -> str:
+    return f"{len(failed)} of {len(outcomes)} runs failed (listed above)"
 
 
 def _beside(stem: Path, suffix: str) -> Path:
@@ -566,9 +576,11 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, fill_from, 
     model = _model(model_path)
     cases = _batch_cases(mix_spec, preset, scene, engine, engine_path, mix_file, model=model,
                          fill_from=fill_from)
-    outcomes, wall = _run_all(cases, out, jobs, "validate")
+    outcomes, wall, failed = _run_all(cases, out, jobs, "validate", partial=True)
     profile = cases[0].profile
     out.mkdir(parents=True, exist_ok=True)
+    # The finished runs are compared even when some failed: the table says how many mixes
+    # it holds, the failures are listed above it, and the exit status is still an error.
     for name, group in _by_scene(outcomes).items():
         sc = group[0].case.scene
         df = va.compare({o.case.mix.name: o.metrics for o in group}, sc)
@@ -600,6 +612,10 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, fill_from, 
         click.echo(stats.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
         click.echo(f"written: {stem}.csv, {stem}.png")
     click.echo(f"wall time {wall:.0f} s")
+    if failed:
+        from .errors import EngineError
+        raise EngineError(_failed_line(failed, outcomes + failed) + "; the tables above "
+                          "leave them out")
 
 
 @cli.command()
@@ -678,9 +694,12 @@ def fit(scene, preset, mix_spec, factor_specs, trials, folds, sampler_seed, meth
                              executor=ctx.meta.get("dem_orch.executor"),
                              scheduler=ctx.meta.get("dem_orch.scheduler"))
         for o in outcomes:
-            if o.error:
-                click.echo(f"  {o.case.mix.name} at {values}: failed: {o.error}", err=True)
-            results[o.case.mix.name] = None if o.error else o.metrics
+            # A run whose answer carries a caveat (a fill that arched: the slump counts a
+            # void) is not the scene's quantity: the fit leaves it out as it does a failure.
+            why = o.error or "; ".join(sc.caveats(o.metrics))
+            if why:
+                click.echo(f"  {o.case.mix.name} at {values}: left out: {why}", err=True)
+            results[o.case.mix.name] = None if why else o.metrics
         return results
 
     cv = ft.cross_validate(evaluate, mixes, factors, sc, trials, folds, sampler_seed,

@@ -119,6 +119,7 @@ def check_overlaps(frames: list[Frame], shear_modulus: float, dt_fraction: float
     if worst > MAX_OVERLAP_FRACTION:
         raise RunUnstable(f"max overlap reached {worst:.0%} of R (limit "
                           f"{MAX_OVERLAP_FRACTION:.0%}) at dt {dt_fraction:g} T_R and G "
-                          f"{shear_modulus:.3g} Pa; use --dt-fraction 0.3 or less, or a "
-                          "stiffer --shear-modulus")
+                          f"{shear_modulus:.3g} Pa; use --dt-fraction "
+                          f"{safer_dt_fraction(dt_fraction):g} or less, or a stiffer "
+                          "--shear-modulus")
     return worst

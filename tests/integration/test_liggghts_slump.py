@@ -86,11 +86,10 @@ def test_heap_slumps_and_spreads_within_physical_bounds(small_run, check_small_h
     assert m["restitution_measured"]["pp"] == pytest.approx(0.249, abs=0.02)
 
 
-@pytest.mark.xfail(strict=True, reason="LIGGGHTS' cohesive fill arches over the half-size "
-                   "cone's 60 mm top (three largest grains at the test preset) for every "
-                   "seed tried (1–4): the heap's top stands 40–50 mm low at the lift, and "
-                   "the run says so (fill_complete false, a notice)")
 def test_the_fill_fills_the_cone(small_run):
+    # With friction capped at μ times the Hertz force (LIGGGHTS' default), SJKR's attraction
+    # held the grains on the funnel's walls and the fill arched over the half-size cone's
+    # 60 mm top for every seed tried (1–4); capped on the net force, seeds 1–3 fill it.
     _, d = small_run
     m = json.loads((d / "metrics.json").read_text())
     assert m["fill_complete"]

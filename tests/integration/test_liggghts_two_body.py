@@ -113,12 +113,14 @@ atom_modify     map array
 boundary        f f f
 newton          off
 communicate     single vel yes
-region          box block {{ box.lo|g }} {{ box.hi|g }} {{ box.lo|g }} {{ box.hi|g }} {{ box.lo|g }} {{ box.hi|g }} units box
+{%- set lo, hi = box.lo|g, box.hi|g %}
+region          box block {{ lo }} {{ hi }} {{ lo }} {{ hi }} {{ lo }} {{ hi }} units box
 create_box      {{ types|length }} box
 {{ contact.materials(c, c) }}
 pair_style      gran {{ contact.model(c) }}{{ contact.settings(c) }}
 pair_coeff      * *
-fix             plate all wall/gran {{ contact.model(c) }} primitive type {{ types.steel }} zplane 0.0{{ contact.settings(c) }}
+fix             plate all wall/gran {{ contact.model(c) }} &
+                primitive type {{ types.steel }} zplane 0.0{{ contact.settings(c) }}
 create_atoms    {{ types.glass }} single 0 0 {{ radius|g }} units box
 set             atom 1 diameter {{ (2 * radius)|g }} density {{ density|g }}
 neighbor        {{ (radius / 2)|g }} bin

@@ -129,7 +129,8 @@ def test_deck_builds_the_funnel_the_engine_way(vfunnel_run):
     else:
         for name in ("funnel", "gate", "collar"):
             assert (run / f"wall-{name}.stl").is_file()
-        assert "meshes funnel gate collar" in deck and "meshes funnel\n" in deck
+        assert "meshes funnel gate collar" in deck
+        assert "meshes funnel tangential_reduce on\n" in deck
 
 
 @pytest.mark.parametrize("engine", ENGINES)

@@ -75,3 +75,34 @@ def test_validation_deviation_and_rank_correlation():
 def test_validation_ignores_mixes_without_published_values():
     df = va.compare({"A3": {"slump": 0.2, "slump_flow": 0.4}}, SLUMP)
     assert df.empty
+
+
+@pytest.mark.engine
+def test_validate_reports_the_finished_runs_when_one_fails(tmp_path, monkeypatch):
+    """One failed run of six: the table of the five others is printed and written, the
+    failure is listed, and the exit status is an error naming it."""
+    from click.testing import CliRunner
+
+    from dem_orch import batch
+    from dem_orch.cli import cli
+
+    def fake_batch(cases, out, **_):
+        done = []
+        for c in cases:
+            if c.mix.name == "A2":
+                done.append(batch.Outcome(c, None, "max overlap reached 11% of R"))
+            else:
+                done.append(batch.Outcome(c, {"slump": 0.25, "slump_flow": 0.5,
+                                              "t500": None}))
+        return done
+    monkeypatch.setattr(batch, "run_batch", fake_batch)
+    result = CliRunner().invoke(cli, ["validate", "--mixes", "A1,A2,B1,B2,C1,C3",
+                                      "--out", str(tmp_path)])
+    assert result.exit_code != 0
+    assert "slump A2 seed 1: failed: max overlap reached 11% of R" in result.output
+    assert "1 of 6 runs failed (listed above); the tables above leave them out" in \
+        result.output
+    table = (tmp_path / next(p.name for p in tmp_path.glob("validate-slump-*-stats.csv")))
+    stats = {row.split(",")[0]: row.split(",")[1] for row in table.read_text().split()[1:]}
+    assert stats["slump_flow"] == "5" and "A2" not in (tmp_path / table.name.replace(
+        "-stats.csv", ".csv")).read_text()

@@ -440,8 +440,10 @@ def test_a_resumed_discharge_defines_its_sink_again(engine, mesh_cache):
 
 def test_liggghts_deck_holds_funnel_gate_and_collar_meshes(mesh_cache):
     text = _deck("liggghts")
-    assert "meshes funnel gate collar" in text
-    assert "meshes funnel gate\n" in text and "meshes funnel\n" in text
+    # The models' settings close each wall line (after the meshes, as LIGGGHTS reads them).
+    assert "meshes funnel gate collar tangential_reduce on\n" in text
+    assert "meshes funnel gate tangential_reduce on\n" in text
+    assert "meshes funnel tangential_reduce on\n" in text
     c = case(engine="liggghts")
     files = c.template.wall_files(_plan(), c.resolve())
     assert set(files) == {"funnel", "gate", "collar"}
