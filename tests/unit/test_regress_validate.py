@@ -88,12 +88,12 @@ def test_validate_reports_the_finished_runs_when_one_fails(tmp_path, monkeypatch
 
     def fake_batch(cases, out, **_):
         done = []
-        for c in cases:
+        for i, c in enumerate(cases):
             if c.mix.name == "A2":
                 done.append(batch.Outcome(c, None, "max overlap reached 11% of R"))
             else:
-                done.append(batch.Outcome(c, {"slump": 0.25, "slump_flow": 0.5,
-                                              "t500": None}))
+                done.append(batch.Outcome(c, {"slump": 0.20 + 0.01 * i,
+                                              "slump_flow": 0.45 + 0.01 * i, "t500": None}))
         return done
     monkeypatch.setattr(batch, "run_batch", fake_batch)
     result = CliRunner().invoke(cli, ["validate", "--mixes", "A1,A2,B1,B2,C1,C3",
