@@ -25,7 +25,10 @@ REQUIRED_COLUMNS = ("x", "y", "z", "radius", "vz")
 INDEX_WIDTH = 5
 #: Image resolution, dots per inch: a 10-inch-wide figure is then 1200 px across.
 PNG_DPI = 120
-PNG_SIZE = (10.0, 4.5)  # inches: top view and side view side by side
+PNG_SIZE = (10.0, 4.5)  # inches, at most: top view and side view side by side
+#: Height of a view inside the figure, and the width the axis labels, titles and colour bar
+#: take beside the views, inches: a tall scene (a U-box) gets a narrower figure, not white space.
+VIEW_HEIGHT, FRAME_WIDTH = 3.6, 2.3
 #: Margin around the grains in the snapshot, as a fraction of their largest extent.
 VIEW_MARGIN = 0.05
 
@@ -271,6 +274,7 @@ def snapshot_png(frame: Frame, path: Path, *, title: str | None = None,
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.colors import Normalize
     from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
 
     if extent is not None and not (math.isfinite(extent) and extent > 0):
         raise InputError(f"snapshot extent = {extent!r} is out of range; allowed: > 0 m")
@@ -288,9 +292,13 @@ def snapshot_png(frame: Frame, path: Path, *, title: str | None = None,
     x, y, z, r = frame["x"], frame["y"], frame["z"], frame["radius"]
     norm = Normalize(float(z.min()), float(z.max()) if z.max() > z.min() else float(z.min()) + 1)
     # A bare Figure on the Agg canvas: no pyplot state, no display needed.
-    fig = Figure(figsize=PNG_SIZE, dpi=dpi, layout="constrained")
+    # The side view's width over its height, as drawn to scale; the top view is square.
+    side = min(2 * half / top, 1.4)
+    width = min(PNG_SIZE[0], VIEW_HEIGHT * (1 + side) + FRAME_WIDTH)
+    fig = Figure(figsize=(width, PNG_SIZE[1]), dpi=dpi, layout="constrained")
     FigureCanvasAgg(fig)
-    top_ax, side_ax = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.4]})
+    top_ax, side_ax = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, side]})
+    side_ax.xaxis.set_major_locator(MaxNLocator(3 if side < 0.5 else 6))
     # Highest grains drawn last in the top view, so the heap's crown shows.
     up = np.argsort(z)
     _draw_grains(top_ax, x[up], y[up], r[up], z[up], norm)

@@ -137,12 +137,26 @@ def test_bad_offset_is_refused(tmp_path, walls):
                          wall_offsets={"plate": float("nan")})
 
 
-def test_snapshot_png_has_the_set_size(tmp_path):
-    path = vtk.snapshot_png(frame(200, 7), tmp_path / "heap.png", title="B1 at rest")
-    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    height, width = imread(path).shape[:2]
-    assert (width, height) == (round(vtk.PNG_SIZE[0] * vtk.PNG_DPI),
-                               round(vtk.PNG_SIZE[1] * vtk.PNG_DPI))
+def _heap(half_width, height, n=200, seed=7):
+    rng = np.random.default_rng(seed)
+    cols = {"x": rng.uniform(-half_width, half_width, n),
+            "y": rng.uniform(-half_width, half_width, n),
+            "z": rng.uniform(0.0, height, n), "radius": np.full(n, 0.002),
+            "vz": np.zeros(n)}
+    return Frame(7, np.array([[-1.0, 1.0]] * 3), cols)
+
+
+def test_snapshot_png_keeps_its_height_and_narrows_for_a_tall_scene(tmp_path):
+    # A flat heap (a slump's spread) fills the set size; a column five times taller than
+    # wide (a U-box chamber) keeps the height and drops the white space beside its side view.
+    flat = vtk.snapshot_png(_heap(0.3, 0.05), tmp_path / "flat.png", title="B1 at rest")
+    tall = vtk.snapshot_png(_heap(0.05, 0.5), tmp_path / "tall.png", title="B1 at rest")
+    assert flat.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    (h_flat, w_flat), (h_tall, w_tall) = (imread(p).shape[:2] for p in (flat, tall))
+    assert (w_flat, h_flat) == (round(vtk.PNG_SIZE[0] * vtk.PNG_DPI),
+                                round(vtk.PNG_SIZE[1] * vtk.PNG_DPI))
+    assert h_tall == h_flat
+    assert w_tall < 0.75 * w_flat
 
 
 def test_snapshot_of_an_empty_frame_is_refused(tmp_path):
@@ -177,7 +191,7 @@ def test_snapshot_draws_the_funnel_and_the_removed_gate_dashed(tmp_path):
     plain = imread(vtk.snapshot_png(f, tmp_path / "plain.png"))
     drawn = imread(vtk.snapshot_png(f, tmp_path / "funnel.png", walls=[funnel],
                                     removed=[gate]))
-    assert plain.shape == drawn.shape
+    assert plain.shape[0] == drawn.shape[0]
 
     def red(img):   # matplotlib's tab:red, the removed wall's colour
         return np.all(np.abs(img[..., :3] - np.array([214, 39, 40]) / 255) < 0.06,
