@@ -948,6 +948,19 @@ def _knobs(p) -> str:
             f"frames every {p.dump_interval:g} s")
 
 
+@cli.command()
+@click.argument("run_dirs", nargs=-1, required=True,
+                type=click.Path(file_okay=False, path_type=Path))
+@click.option("--out", "out_file", type=click.Path(dir_okay=False, path_type=Path),
+              required=True, help="PNG to write")
+@click.option("--title", default=None, help="plot title (default: mix, scene and curve)")
+def plot(run_dirs, out_file, title):
+    """Overlay the curves of finished runs of one scene (e.g. one mix on both engines, or at
+    two presets) on one PNG, each labelled by its engine build, preset and final value."""
+    from .report import overlay
+    click.echo(overlay(list(run_dirs), out_file, title))
+
+
 @cli.command(name="list")
 def list_() -> None:
     """List scenes, mixes, fidelity presets and the engines found on this machine."""

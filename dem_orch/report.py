@@ -85,3 +85,42 @@ def plot_runs(run_dirs: dict[str, Path], spec, path: Path, title: str) -> None:
         curves[f"{label}\n{spec.label} {final:.0f} {spec.unit}"] = curve
     exp = for_mix(first["mix"], first.get("kind", "slump")) if first else None
     plot_curve(curves, spec, exp, path, title)
+
+
+def run_label(metrics: dict) -> str:
+    """A finished run's engine build and preset, e.g. ``lammps 29 Sep 2021 update 2,
+    default``: the engine string without the executable's path."""
+    engine = str(metrics.get("engine", "?")).split(" (")[0]
+    return f"{engine}, {metrics.get('fidelity', '?')}"
+
+
+def overlay(run_dirs: list[Path], path: Path, title: str | None = None) -> Path:
+    """The curves of finished runs of one scene on one plot (``dem-run plot``), each
+    labelled by its engine build and preset; refuses a directory that holds no finished
+    run and runs of different scenes, in one line."""
+    import json
+
+    from .errors import InputError
+    from .scenes import load_scene
+    metrics = {}
+    for directory in map(Path, run_dirs):
+        try:
+            metrics[directory] = json.loads((directory / "metrics.json").read_text())
+            (directory / "curve.csv").stat()
+        except (OSError, ValueError):
+            raise InputError(f"{directory}: not a finished run (no readable metrics.json "
+                             "and curve.csv); give run directories that dem-run wrote") from None
+    scenes = sorted({str(m.get("scene")) for m in metrics.values()})
+    if len(scenes) != 1:
+        raise InputError(f"the runs are of scenes {', '.join(scenes)}; one plot holds one "
+                         "scene's curves")
+    spec = load_scene(scenes[0]).curve
+    labels = {}
+    for directory, m in metrics.items():
+        label = run_label(m)
+        labels[label if label not in labels else f"{label} ({directory.name})"] = directory
+    first = next(iter(metrics.values()))
+    plot_runs(labels, spec, path, title or f"{first.get('mix', '?')}, {scenes[0]}: "
+              f"{spec.label}")
+    return Path(path)
+
