@@ -117,7 +117,8 @@ def check_overlaps(frames: list[Frame], shear_modulus: float, dt_fraction: float
     """The largest overlap over the frames; raises RunUnstable above the limit."""
     worst = max((max_overlap_fraction(f) for f in frames), default=0.0)
     if worst > MAX_OVERLAP_FRACTION:
-        raise RunUnstable(f"max overlap reached {worst:.0%} of R (limit "
+        # One decimal: just above the limit must not read as the limit itself.
+        raise RunUnstable(f"max overlap reached {worst:.1%} of R (limit "
                           f"{MAX_OVERLAP_FRACTION:.0%}) at dt {dt_fraction:g} T_R and G "
                           f"{shear_modulus:.3g} Pa; use --dt-fraction "
                           f"{safer_dt_fraction(dt_fraction):g} or less, or a stiffer "

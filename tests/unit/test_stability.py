@@ -49,8 +49,11 @@ def test_overlap_fraction_of_two_spheres_is_relative_to_the_smaller():
     # 4 mm and 2 mm spheres with centres 5.9 mm apart: overlap 0.1 mm = 5 % of 2 mm.
     f = _frame([[0, 0, 0], [5.9e-3, 0, 0], [0.1, 0.1, 0]], [4e-3, 2e-3, 2e-3])
     assert st.max_overlap_fraction(f) == pytest.approx(0.05)
-    with pytest.raises(RunUnstable, match="max overlap reached 20% of R.*--dt-fraction 0.3 or"):
+    with pytest.raises(RunUnstable, match="max overlap reached 20.0% of R.*--dt-fraction 0.3 or"):
         st.check_overlaps([_frame([[0, 0, 0], [5.6e-3, 0, 0]], [4e-3, 2e-3])], 1e7, 0.9)
+    # 10.4 % of the 2 mm sphere's radius, just above the 10 % limit, reads as such.
+    with pytest.raises(RunUnstable, match=r"reached 10\.4% of R \(limit 10%\)"):
+        st.check_overlaps([_frame([[0, 0, 0], [5.792e-3, 0, 0]], [4e-3, 2e-3])], 1e7, 0.3)
     # Already at the safe fraction: the advice is a smaller one, not the same.
     with pytest.raises(RunUnstable, match="at dt 0.3 T_R .*use --dt-fraction 0.15 or less"):
         st.check_overlaps([_frame([[0, 0, 0], [5.6e-3, 0, 0]], [4e-3, 2e-3])], 1e7, 0.3)
