@@ -457,8 +457,8 @@ def _run_all(cases, out, jobs, desc, partial=False):
                          scheduler=meta.get("dem_orch.scheduler"))
     failed = [o for o in outcomes if o.error]
     for o in failed:
-        click.echo(f"  {o.case.scene.name} {o.case.mix.name} seed {o.case.seed}: failed: "
-                   f"{o.error}", err=True)
+        click.echo(f"  {o.case.scene.name} {o.case.mix.name} {o.case.fidelity.name} seed "
+                   f"{o.case.seed}: failed: {o.error}", err=True)
     wall = time.perf_counter() - t0
     if partial:
         return [o for o in outcomes if not o.error], wall, failed
@@ -765,8 +765,16 @@ def tradeoff(mix, base, reference, scene, engine, engine_path, sizes, moduli, dt
         except InputError as exc:
             click.echo(f"  {r.fidelity.name}: left out: {exc}")
     cases = [replace(case, fidelity=r.fidelity) for r in rungs]
-    outcomes, wall = _run_all(cases, out, jobs, "tradeoff")
-    df = tr.table(rungs, [o.metrics for o in outcomes], case.scene)
+    from .errors import EngineError
+    # A rung refused by the run's own checks (an overlap, a fill that arched) is a finding of
+    # the ladder: the rest is still tabled, and the command then fails naming it.
+    outcomes, wall, failed = _run_all(cases, out, jobs, "tradeoff", partial=True)
+    done = {o.case.fidelity: o.metrics for o in outcomes}
+    if rungs[-1].fidelity not in done:
+        raise EngineError(f"the reference {reference} failed (listed above); the ladder has "
+                          "nothing to measure against")
+    kept = [r for r in rungs if r.fidelity in done]
+    df = tr.table(kept, [done[r.fidelity] for r in kept], case.scene)
     out.mkdir(parents=True, exist_ok=True)
     stem = out / f"tradeoff-{case.scene.name}-{mix}-{case.profile.key}"
     df.to_csv(_beside(stem, ".csv"), index=False, float_format="%.4g")
@@ -777,6 +785,9 @@ def tradeoff(mix, base, reference, scene, engine, engine_path, sizes, moduli, dt
     click.echo(df[cols].astype(object).where(df[cols].notna(), "—")
                .to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     click.echo(f"written: {stem}.csv, {stem}.png; wall time {wall:.0f} s")
+    if failed:
+        raise EngineError(_failed_line(failed, outcomes + failed) + "; the table above "
+                          "leaves them out")
 
 
 @cli.command()

@@ -99,7 +99,7 @@ def test_validate_reports_the_finished_runs_when_one_fails(tmp_path, monkeypatch
     result = CliRunner().invoke(cli, ["validate", "--mixes", "A1,A2,B1,B2,C1,C3",
                                       "--out", str(tmp_path)])
     assert result.exit_code != 0
-    assert "slump A2 seed 1: failed: max overlap reached 11% of R" in result.output
+    assert "slump A2 ci seed 1: failed: max overlap reached 11% of R" in result.output
     assert "1 of 6 runs failed (listed above); the tables above leave them out" in \
         result.output
     table = (tmp_path / next(p.name for p in tmp_path.glob("validate-slump-*-stats.csv")))

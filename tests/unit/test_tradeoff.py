@@ -59,3 +59,40 @@ def test_the_ladder_options_choose_the_rungs():
     base, ref = load_preset("default", "vfunnel"), load_preset("accurate", "vfunnel")
     rungs = tr.ladder(base, ref, sizes=(), moduli=(), dt_fractions=(0.15,))
     assert [r.fidelity.name for r in rungs] == ["default", "dt0.15", "accurate"]
+
+
+@pytest.mark.engine
+def test_a_rung_its_checks_refuse_is_named_and_the_rest_is_tabled(tmp_path, monkeypatch):
+    """One rung of four refused by the run's own overlap check: the table of the three others
+    is printed and written, the refused rung is named, and the exit status is an error."""
+    from click.testing import CliRunner
+
+    from dem_orch import batch
+    from dem_orch.cli import cli
+
+    def fake_batch(cases, out, **_):
+        done = []
+        for i, c in enumerate(cases):
+            if c.fidelity.dt_fraction == 0.05:
+                done.append(batch.Outcome(c, None, "max overlap reached 10.4% of R"))
+                continue
+            run = tmp_path / f"run{i}"
+            run.mkdir()
+            pd.DataFrame({"t": [0.0, 1.0], "slump_flow": [0.2, 0.49 + 0.01 * i]}).to_csv(
+                run / "curve.csv", index=False)
+            done.append(batch.Outcome(c, {"particles": 2500, "engine_time": 60.0 + i,
+                                          "slump": 0.23, "slump_flow": 0.49 + 0.01 * i,
+                                          "t500": None, "run_dir": str(run)}))
+        return done
+    monkeypatch.setattr(batch, "run_batch", fake_batch)
+    result = CliRunner().invoke(cli, ["tradeoff", "--sizes", "", "--moduli", "",
+                                      "--dt-fractions", "0.15,0.05", "--out", str(tmp_path)])
+    assert result.exit_code != 0
+    assert "slump B1 dt0.05 seed 1: failed: max overlap reached 10.4% of R" in result.output
+    assert "1 of 4 runs failed (listed above); the table above leaves them out" in \
+        result.output
+    (csv,) = tmp_path.glob("tradeoff-slump-B1-*.csv")
+    table = pd.read_csv(csv)
+    assert list(table["fidelity"]) == ["default", "dt0.15", "real"]
+    # Deviations are from the reference, the last rung: 0.52 − 0.52 there, −20 mm at default.
+    assert table["d_slump_flow_mm"].tolist() == pytest.approx([-30.0, -20.0, 0.0])
