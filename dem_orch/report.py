@@ -123,4 +123,3 @@ def overlay(run_dirs: list[Path], path: Path, title: str | None = None) -> Path:
     plot_runs(labels, spec, path, title or f"{first.get('mix', '?')}, {scenes[0]}: "
               f"{spec.label}")
     return Path(path)
-
