@@ -31,14 +31,13 @@ from pathlib import Path
 import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).parent))
-from real_levers import Lever, run_variant  # noqa: E402
+from real_levers import Lever, answer_cells, run_variant  # noqa: E402
 
 from dem_orch.case import Case  # noqa: E402
 from dem_orch.engines import detect  # noqa: E402
 from dem_orch.fidelity import load_preset  # noqa: E402
 from dem_orch.mixes import load_materials, load_mix, load_psd  # noqa: E402
 from dem_orch.scenes import load_scene  # noqa: E402
-from dem_orch.tradeoff import curve_deviation  # noqa: E402
 
 #: variant → (build, the capability swapped in, if any)
 VARIANTS = {
@@ -69,16 +68,15 @@ def main() -> None:
     mats = load_materials()
     profiles = {"2021": detect("lammps", args.lmp_2021), "2025": detect("lammps", args.lmp_2025)}
     names = args.variants.split(",")
-    results = {}
+    results, caps = {}, {}
     for name in names:
         build, changes = VARIANTS[name]
         base = Case(load_mix(args.mix), load_scene("slump"), load_preset(args.fidelity),
                     profiles[build], mats["glass"], mats["steel"], load_psd(), seed=args.seed)
         what = ", ".join(f"{k} {v}" for k, v in changes.items()) or "as rendered"
-        results[name] = run_variant(base, Lever(name, what, case=swapped(changes)),
-                                    args.out / name)
-        caps = swapped(changes)(base).profile.capabilities
-        results[name]["caps"] = caps
+        lever = Lever(name, what, case=swapped(changes))
+        caps[name] = lever.case(base).profile.capabilities
+        results[name] = run_variant(base, lever, args.out / name)
         print(f"{name}: {results[name]['wall']:.0f} s", flush=True)
     ref_curve = pd.read_csv(args.out / names[0] / "curve.csv")
     print(f"\nmix {args.mix}, fidelity {args.fidelity}, seed {args.seed}, one rank; "
@@ -87,13 +85,9 @@ def main() -> None:
           " slump flow mm | t500 s | max Δ curve mm |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for name, r in results.items():
-        curve = pd.read_csv(args.out / name / "curve.csv")
-        dev = curve_deviation(curve, ref_curve, "slump_flow")
-        t500 = "—" if r["t500"] is None else f"{r['t500']:.2f}"
-        print(f"| {name} | {profiles[VARIANTS[name][0]].version} | {r['caps'].damping} | "
-              f"{r['caps'].wall_cohesion} | {r['particles']:,} | {r['wall']:.0f} | "
-              f"{1e3 * r['slump']:.0f} | {1e3 * r['slump_flow']:.0f} | {t500} | "
-              f"{1e3 * dev:.0f} |")
+        print(f"| {name} | {profiles[VARIANTS[name][0]].version} | {caps[name].damping} | "
+              f"{caps[name].wall_cohesion} | {r['particles']:,} | {r['wall']:.0f} | "
+              f"{answer_cells(r, args.out / name, ref_curve)} |")
 
 
 if __name__ == "__main__":

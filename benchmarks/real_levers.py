@@ -120,6 +120,15 @@ LEVERS = {
 }
 
 
+def answer_cells(result: dict, directory: Path, ref_curve: pd.DataFrame) -> str:
+    """A variant's slump, slump flow (mm), t500 (s) and the largest difference of its
+    slump-flow curve from ``ref_curve`` (mm), as the cells of a Markdown row."""
+    dev = curve_deviation(pd.read_csv(directory / "curve.csv"), ref_curve, "slump_flow")
+    t500 = "—" if result["t500"] is None else f"{result['t500']:.2f}"
+    return (f"{1e3 * result['slump']:.0f} | {1e3 * result['slump_flow']:.0f} | {t500} | "
+            f"{1e3 * dev:.0f}")
+
+
 def run_variant(base: Case, lever: Lever, directory: Path) -> dict:
     result_file = directory / "result.json"
     if result_file.exists():
@@ -183,16 +192,12 @@ def main() -> None:
           " slump flow mm | t500 s | max Δ curve mm |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name, r in results.items():
-        curve = pd.read_csv(args.out / name / "curve.csv")
-        dev = curve_deviation(curve, ref_curve, "slump_flow")
         st = r["stages"]
-        t500 = "—" if r["t500"] is None else f"{r['t500']:.2f}"
         print(f"| {r['what']} | {r['processes']} | {r['particles']:,} | {r['wall']:.0f} | "
               f"{ref['wall'] / r['wall']:.2f} | "
               + " | ".join(f"{st.get(s, {}).get('seconds', 0):.0f}"
                            for s in ("fill", "strike", "lift"))
-              + f" | {1e3 * r['slump']:.0f} | {1e3 * r['slump_flow']:.0f} | {t500} | "
-              f"{1e3 * dev:.0f} |")
+              + f" | {answer_cells(r, args.out / name, ref_curve)} |")
     print("\nper part of a step (share of each stage's engine seconds):\n")
     print("| lever | stage | steps | engine s | µs / particle-step | "
           + " | ".join(PARTS) + " |")
