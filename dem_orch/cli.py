@@ -471,6 +471,14 @@ def _failed_line(failed, outcomes) -> str:
     return f"{len(failed)} of {len(outcomes)} runs failed (listed above)"
 
 
+def _raise_if_left_out(failed, finished, left_out: str) -> None:
+    """After the ``finished`` runs' results are printed: the error naming the ``failed``
+    ones, and ``left_out``, where the printed results leave them out."""
+    if failed:
+        from .errors import EngineError
+        raise EngineError(f"{_failed_line(failed, finished + failed)}; {left_out}")
+
+
 def _beside(stem: Path, suffix: str) -> Path:
     """``stem`` + ``suffix``; not ``with_suffix``: build keys such as liggghts-3.8.0 hold dots."""
     return stem.with_name(stem.name + suffix)
@@ -612,10 +620,7 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, fill_from, 
         click.echo(stats.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
         click.echo(f"written: {stem}.csv, {stem}.png")
     click.echo(f"wall time {wall:.0f} s")
-    if failed:
-        from .errors import EngineError
-        raise EngineError(_failed_line(failed, outcomes + failed) + "; the tables above "
-                          "leave them out")
+    _raise_if_left_out(failed, outcomes, "the tables above leave them out")
 
 
 @cli.command()
@@ -785,9 +790,7 @@ def tradeoff(mix, base, reference, scene, engine, engine_path, sizes, moduli, dt
     click.echo(df[cols].astype(object).where(df[cols].notna(), "—")
                .to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     click.echo(f"written: {stem}.csv, {stem}.png; wall time {wall:.0f} s")
-    if failed:
-        raise EngineError(_failed_line(failed, outcomes + failed) + "; the table above "
-                          "leaves them out")
+    _raise_if_left_out(failed, outcomes, "the table above leaves them out")
 
 
 @cli.command()
