@@ -142,10 +142,19 @@ def _fill_mix(name, mix_file):
     return None if name is None else load_mix(name, mix_file)
 
 
-def _model(path):
-    """The fitted model of a ``--model`` file, or None."""
+def _model(path, rolling="relative"):
+    """The fitted model of a ``--model`` file, or None. Its factors hold only for the rolling
+    law they were fitted with (files without one were fitted with the default)."""
+    from .errors import InputError
     from .fit import Model
-    return None if path is None else Model.load(path)
+    if path is None:
+        return None
+    model = Model.load(path)
+    fitted = model.fitted_on.get("rolling", "relative")
+    if fitted != rolling:
+        raise InputError(f"model file {path} was fitted with --rolling {fitted}; run with "
+                         f"--rolling {fitted}, or fit again with --rolling {rolling}")
+    return model
 
 
 def _case(mix: str, scene: str, preset: str, engine: str, engine_path, seed: int, overrides,
@@ -249,7 +258,7 @@ def _run(scene, mix, preset, size_scale, shear_modulus, dt_fraction, dump_interv
     case = _case(mix, scene, preset, engine, engine_path, seed,
                  {"size_scale": size_scale, "shear_modulus": shear_modulus,
                   "dt_fraction": dt_fraction, "dump_interval": dump_interval},
-                 mix_file, settings, _model(model_path))
+                 mix_file, settings, _model(model_path, rolling))
     case = replace(case, processes=processes, fill_mix=fill, rolling=rolling)
     metrics = run_case(case, out, force=force, vtk=vtk)
     click.echo(summary_table(metrics, case.scene))
@@ -610,7 +619,7 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, fill_from, 
              model_path, rolling, seeds):
     """Simulated results next to the published experiments, for every scene given."""
     from . import validate as va
-    model = _model(model_path)
+    model = _model(model_path, rolling)
     seed_list = _seed_list(seeds)
     cases = _batch_cases(mix_spec, preset, scene, engine, engine_path, mix_file, seed_list,
                          model=model, fill_from=fill_from, rolling=rolling)
@@ -685,11 +694,12 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, fill_from, 
 @click.option("--mix-file", type=click.Path(path_type=Path), default=None,
               help="mixes CSV (default: cases/mixes.csv)")
 @options(_pool_options)
+@_rolling_option
 @click.option("--write", "model_out", type=click.Path(dir_okay=False, path_type=Path),
               default=Path("calibrated.toml"), show_default=True,
               help="the fitted model, for --model")
 def fit(scene, preset, mix_spec, factor_specs, trials, folds, sampler_seed, method, engine,
-        engine_path, mix_file, jobs, out, model_out):
+        engine_path, mix_file, jobs, out, rolling, model_out):
     """Fit model factors (scales on mix parameters) to the published experiments, and
     report their error on mixes held out of the fit (k-fold over the mixes)."""
     import math
@@ -704,6 +714,8 @@ def fit(scene, preset, mix_spec, factor_specs, trials, folds, sampler_seed, meth
     factors = [ft.Factor.parse(f) for f in factor_specs]
     first = _case(_mix_names("all", mix_file)[0], scene, preset, engine, engine_path, 1, {},
                   mix_file)
+    first.template.supports_rolling(rolling, first.profile)
+    first = replace(first, rolling=rolling)
     sc = first.scene
     exp = load_experiments()
     with_data = sorted(set(exp[(exp["test"] == sc.kind)
@@ -744,7 +756,7 @@ def fit(scene, preset, mix_spec, factor_specs, trials, folds, sampler_seed, meth
 
     cv = ft.cross_validate(evaluate, mixes, factors, sc, trials, folds, sampler_seed,
                            {"scene": sc.name, "preset": preset,
-                            "engine": first.profile.key}, method)
+                            "engine": first.profile.key, "rolling": rolling}, method)
     model = cv.model
     model.write(model_out)
     for i, (part, f) in enumerate(zip(ft.folds(mixes, folds), cv.fold_fits), start=1):

@@ -184,3 +184,21 @@ def test_a_model_scales_every_mix_of_a_batch_and_its_runs_are_runs_of_their_own(
         assert f.mix.name == r.mix.name and f.mix.gamma == pytest.approx(2 * r.mix.gamma)
         assert f.mix.mu_s_pp == r.mix.mu_s_pp
         assert f.directory(tmp_path) != r.directory(tmp_path)
+
+
+@pytest.mark.parametrize("fitted_on, rolling, refused", [
+    ({}, "relative", False),                         # files from before the law was recorded
+    ({}, "own-spin", True),
+    ({"rolling": "own-spin"}, "own-spin", False),
+    ({"rolling": "own-spin"}, "relative", True)])
+def test_a_model_is_applied_only_with_the_rolling_law_it_was_fitted_with(tmp_path, fitted_on,
+                                                                        rolling, refused):
+    from dem_orch import cli
+    path = tmp_path / "calibrated.toml"
+    ft.Model({"mu_r": 2.0}, fitted_on=fitted_on).write(path)
+    if refused:
+        law = fitted_on.get("rolling", "relative")
+        with pytest.raises(InputError, match=f"fitted with --rolling {law}; run with"):
+            cli._model(path, rolling)
+    else:
+        assert cli._model(path, rolling).factors == {"mu_r": 2.0}
