@@ -657,8 +657,8 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, fill_from, 
             f"{k} ×{v:.3g}" for k, v in model.factors.items())
             + (f", held-out error {100 * model.held_out_error:.1f} %"
                if model.held_out_error is not None else "")) if model else ""
-        seeded = "" if len(seed_list) == 1 else \
-            f"; each mix the mean of seeds {','.join(map(str, seed_list))}"
+        seeded = ("" if seed_list == (1,) else f"; seed {seed_list[0]}" if len(seed_list) == 1
+                  else f"; each mix the mean of seeds {','.join(map(str, seed_list))}")
         click.echo(f"scene {name}; deviation % of measured{fitted}{seeded}")
         click.echo(show.to_string(index=False))
         click.echo(stats.to_string(index=False, float_format=lambda v: f"{v:.3f}"))

@@ -13,7 +13,7 @@ from ..fidelity import Fidelity
 from ..mixes import Material, Mix, SizeDistribution
 from .base import EngineTemplate, collision_box, collision_kinematics, deck_context
 from .deck import Deck, deck_meta, environment
-from .profiles import EngineProfile
+from .profiles import EngineProfile, embedded_python_problem
 
 #: the engine's log file in a run directory
 LOG = "log.lammps"
@@ -133,6 +133,11 @@ class LammpsTemplate(EngineTemplate):
                                  "python/invoke) the own-spin rolling law runs in; install "
                                  "Debian's lammps, or run with --rolling relative")
         super().supports_rolling(law, profile)
+        problem = embedded_python_problem(profile.executable) if law == "own-spin" else None
+        if problem:
+            raise EngineNotFound(f"{profile.describe()}: {problem}, which the own-spin "
+                                 "rolling law needs; run from an environment of that Python "
+                                 "version with numpy, or with --rolling relative")
 
     def render(self, plan, model, damping_input, resume=None) -> Deck:
         pair = self.contacts(model, damping_input)

@@ -3,6 +3,7 @@ version can do. Version quirks live in CAPABILITIES, not in ``if`` chains elsewh
 
 from __future__ import annotations
 
+import functools
 import os
 import re
 import shutil
@@ -10,6 +11,7 @@ import subprocess
 import tempfile
 from dataclasses import dataclass, field, replace
 from datetime import date, datetime
+from pathlib import Path
 
 from ..errors import EngineNotFound, InputError
 from ..paths import ROOT
@@ -242,6 +244,54 @@ def probe(engine: str, executable: str) -> EngineProfile:
                                  f"{sorted(missing)}; use a build with the GRANULAR package")
     caps = _with_styles(capabilities_for(engine, since), styles)
     return EngineProfile(engine, exe, version, released, styles, caps)
+
+
+#: what the own-spin rolling law's embedded function imports (templates/lammps/_lib.j2),
+#: after printing the embedded interpreter's version and the prefix its packages come from
+_PYTHON_PROBE = '''python probe here """
+import sys
+print("embedded-python", sys.version.split()[0], sys.prefix, flush=True)
+import ctypes
+import numpy
+def probe():
+    pass
+"""
+'''
+
+
+def embedded_python_problem(executable: str) -> str | None:
+    """Why ``executable``'s embedded Python cannot run the own-spin law's function, in a
+    sentence, or None if it can. That interpreter links the engine's Python version but takes
+    its packages from the first ``python3`` on PATH (an active environment of another
+    version has no numpy it can load), so the answer depends on the environment too."""
+    env = engine_environment(1)
+    return _probe_python(executable, *(env.get(k, "") for k in
+                                       ("PATH", "PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")))
+
+
+@functools.lru_cache(maxsize=None)
+def _probe_python(executable: str, *environment: str) -> str | None:
+    try:
+        with tempfile.TemporaryDirectory(prefix="dem_orch-probe-") as scratch:
+            Path(scratch, "in.probe").write_text(_PYTHON_PROBE)
+            out = subprocess.run([executable, "-in", "in.probe", "-log", "none",
+                                  "-echo", "none"], capture_output=True, text=True,
+                                 timeout=60, stdin=subprocess.DEVNULL, cwd=scratch,
+                                 env=engine_environment(1))
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"cannot run {executable}: {exc}"
+    if out.returncode == 0:
+        return None
+    found = re.search(r"^embedded-python (\S+) (.*)$", out.stdout, re.M)
+    lines = [ln.strip() for ln in out.stderr.splitlines() if ln.strip()]
+    # The Python exception, last line of its traceback, else the engine's own ERROR line.
+    why = next((ln for ln in reversed(lines) if re.match(r"\w+(Error|Exception)\b", ln)),
+               next((ln for ln in (out.stdout + out.stderr).splitlines()
+                     if ln.startswith("ERROR")), f"exit status {out.returncode}"))
+    if not found:
+        return f"its embedded Python does not start ({why})"
+    return (f"its embedded Python {found[1]}, with the packages of {found[2]}, cannot import "
+            f"numpy ({why})")
 
 
 def find_engines(engine: str = "lammps") -> list[str]:

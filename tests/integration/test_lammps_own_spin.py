@@ -103,3 +103,25 @@ def test_the_relative_law_leaves_that_spin_alone(lammps_profile, make_case):
     w0 = rows[0][1]
     assert w0 == pytest.approx(50.0, rel=1e-3)
     assert rows[-1][1] == pytest.approx(w0, rel=1e-3)
+
+
+def test_own_spin_is_refused_in_one_line_where_the_embedded_python_lacks_numpy(
+        lammps_profile, tmp_path, monkeypatch):
+    """The embedded interpreter takes its packages from the environment the engine runs in:
+    a numpy on PYTHONPATH that cannot be imported stands for an active environment of
+    another Python version, whose numpy that interpreter cannot load."""
+    if "python/invoke" not in lammps_profile.styles.get("fix", ()):
+        pytest.skip("this build has no PYTHON package; its refusal is tested above")
+    template = lammps.LammpsTemplate()
+    template.supports_rolling("own-spin", lammps_profile)
+    broken = tmp_path / "numpy"
+    broken.mkdir()
+    (broken / "__init__.py").write_text('raise ImportError("a numpy built for another Python")')
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path))
+    with pytest.raises(EngineNotFound) as err:
+        template.supports_rolling("own-spin", lammps_profile)
+    message = str(err.value)
+    assert "\n" not in message
+    assert "cannot import numpy (ImportError: a numpy built for another Python)" in message
+    assert "--rolling relative" in message
+    template.supports_rolling("relative", lammps_profile)

@@ -22,7 +22,8 @@ from dem_orch.paths import TEMPLATES
 from dem_orch.scenes import load_scene
 
 # The layout of `liggghts -h` (3.8.0), cut down to the sections the profile reads.
-HELP = """LIGGGHTS (Version LIGGGHTS-PUBLIC 3.8.0, compiled 2022-01-26-19:42:32 by buildd, git commit unknown)
+HELP = ("LIGGGHTS (Version LIGGGHTS-PUBLIC 3.8.0, compiled 2022-01-26-19:42:32 by buildd, "
+        "git commit unknown)\n") + """
 
 Command line options:
 

@@ -128,6 +128,10 @@ def test_validate_over_seeds_compares_each_mix_by_its_mean(tmp_path, monkeypatch
     rows = {tuple(r.split(",")[:2]): float(r.split(",")[2]) for r in table.read_text().split()[1:]}
     assert rows[("B1", "slump_flow")] == pytest.approx(0.445)
     assert rows[("C1", "slump")] == pytest.approx(0.200)
+    one = CliRunner().invoke(cli, ["validate", "--mixes", "B1,C1", "--seeds", "2",
+                                   "--out", str(tmp_path)])
+    assert one.exit_code == 0 and "; seed 2\n" in one.output, one.output
+    assert list(tmp_path.glob("validate-slump-ci-*-seeds2.csv"))
     bad = CliRunner().invoke(cli, ["validate", "--seeds", "1,x", "--out", str(tmp_path)])
     assert bad.exit_code != 0 and "--seeds '1,x': expected comma-separated integers" in \
         bad.output
