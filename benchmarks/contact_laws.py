@@ -23,7 +23,8 @@ still set every number:
 Every (variant, mix) is the slump of one seed and fidelity, run in DIR/<variant>/<mix>/ by
 benchmarks/real_levers.py's runner; a run whose result.json exists is read back, so the
 script resumes. Prints per variant each mix's slump and slump flow and, against the study's
-measured mixes, the statistics ``dem-run validate`` prints (dem_orch.validate).
+measured mixes, the statistics ``dem-run validate`` prints (dem_orch.validate), leaving out
+a run the package's checks refuse (an overlap above the limit, a fill that arched).
 
     python benchmarks/contact_laws.py --out DIR [--engine lammps] [--fidelity ci]
         [--variants as-rendered,kroll10,...] [--mixes all] [--jobs 2]
@@ -41,7 +42,7 @@ from pathlib import Path
 from typing import Callable
 
 sys.path.insert(0, str(Path(__file__).parent))
-from real_levers import Lever, run_variant  # noqa: E402
+from real_levers import Lever, refusal, run_variant  # noqa: E402
 
 from dem_orch.case import Case  # noqa: E402
 from dem_orch.engines import detect  # noqa: E402
@@ -132,17 +133,23 @@ def main() -> None:
           f"slump / slump flow in mm\n")
     print("| variant | " + " | ".join(mixes) + " | engine s |")
     print("|---|" + "---|" * (len(mixes) + 1))
+    refused = {(v, m): why for (v, m), r in done.items() if (why := refusal(r))}
     for v in names:
         cells = [f"{1e3 * done[v, m]['slump']:.0f} / {1e3 * done[v, m]['slump_flow']:.0f}"
-                 for m in mixes]
+                 + (" *" if (v, m) in refused else "") for m in mixes]
         wall = sum(done[v, m]["wall"] for m in mixes)
         print(f"| {VARIANTS[v][1].what} | " + " | ".join(cells) + f" | {wall:.0f} |")
+    if refused:
+        # As `dem-run validate` does: a refused answer is shown, not compared.
+        print("\n* refused by the package's checks, left out of the statistics below: "
+              + "; ".join(f"{VARIANTS[v][1].what} {m}: {why}" for (v, m), why in refused.items()))
     print("\nagainst the measured mixes (mean absolute deviation, bias, rank correlation, "
           "range ratio):\n")
     print("| variant | quantity | mixes | deviation | bias | rank | range ratio |")
     print("|---|---|---|---|---|---|---|")
     for v in names:
-        stats = statistics(compare({m: done[v, m] for m in mixes}, scene))
+        stats = statistics(compare({m: done[v, m] for m in mixes if (v, m) not in refused},
+                                   scene))
         for _, s in stats.iterrows():
             print(f"| {VARIANTS[v][1].what} | {s['quantity']} | {s['mixes']} | "
                   f"{100 * s['mean_abs_deviation']:.1f} % | {100 * s['mean_deviation']:+.1f} % "

@@ -39,6 +39,7 @@ from dem_orch.fidelity import load_preset  # noqa: E402
 from dem_orch.mixes import load_materials, load_mix, load_psd  # noqa: E402
 from dem_orch.run import calibrate_case  # noqa: E402
 from dem_orch.scenes import load_scene  # noqa: E402
+from dem_orch.stability import MAX_OVERLAP_FRACTION, max_overlap_fraction  # noqa: E402
 from dem_orch.tradeoff import curve_deviation  # noqa: E402
 
 
@@ -129,11 +130,35 @@ def answer_cells(result: dict, directory: Path, ref_curve: pd.DataFrame) -> str:
             f"{1e3 * dev:.0f}")
 
 
+def checks(case: Case, model, plan, frames) -> dict:
+    """What the package's own checks say of a run's frames (from the lift on): the largest
+    overlap (``dem_orch.stability``; refused above its limit) and the scene's caveats (a fill
+    that arched)."""
+    _, metrics = case.scene.analysis(model, plan).run(
+        ((f.step - frames[0].step) * model.dt, f) for f in frames)
+    return {"max_overlap": max(map(max_overlap_fraction, frames)),
+            "caveats": case.scene.caveats(metrics)}
+
+
+def refusal(result: dict) -> str | None:
+    """Why the package would refuse the run's answer, or None."""
+    if result["max_overlap"] > MAX_OVERLAP_FRACTION:
+        return f"max overlap {result['max_overlap']:.1%} of R"
+    return "; ".join(result["caveats"]) or None
+
+
 def run_variant(base: Case, lever: Lever, directory: Path) -> dict:
     result_file = directory / "result.json"
-    if result_file.exists():
-        return json.loads(result_file.read_text())
     case = lever.case(base)
+    if result_file.exists():
+        result = json.loads(result_file.read_text())
+        if "max_overlap" not in result:
+            # A result from before the checks were recorded: checked from its frames now.
+            model = case.resolve()
+            frames = list(read_frames(directory / "frames.dump"))
+            result |= checks(case, model, case.scene.plan(model), frames)
+            result_file.write_text(json.dumps(result, indent=1))
+        return result
     model = case.resolve()
     plan = case.scene.plan(model)
     inputs = {k: v["input"] for k, v in calibrate_case(case, model).items()}
@@ -155,7 +180,7 @@ def run_variant(base: Case, lever: Lever, directory: Path) -> dict:
     result = {"lever": lever.name, "what": lever.what, "wall": wall,
               "particles": len(plan.packing.radii), "processes": case.processes,
               "dt": model.dt, "slump": metrics["slump"], "slump_flow": metrics["slump_flow"],
-              "t500": metrics.get("t500"), "stages": stages}
+              "t500": metrics.get("t500"), "stages": stages} | checks(case, model, plan, frames)
     result_file.write_text(json.dumps(result, indent=1))
     return result
 
