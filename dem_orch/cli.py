@@ -730,11 +730,12 @@ def fit(scene, preset, mix_spec, factor_specs, trials, folds, sampler_seed, meth
     first.scene.check(first.resolve())
     raw = {m: load_mix(m, mix_file) for m in mixes}
     ctx = click.get_current_context()
-    questions, asked = [0], set()
+    questions, asked, told = [0], set(), set()
 
     def evaluate(values, names):
         questions[0] += len(names)
-        asked.update((tuple(sorted(values.items())), m) for m in names)
+        point = tuple(sorted(values.items()))
+        asked.update((point, m) for m in names)
         model = ft.Model(values)
         results, cases = {}, []
         for m in names:
@@ -749,7 +750,9 @@ def fit(scene, preset, mix_spec, factor_specs, trials, folds, sampler_seed, meth
             # A run whose answer carries a caveat (a fill that arched: the slump counts a
             # void) is not the scene's quantity: the fit leaves it out as it does a failure.
             why = o.error or "; ".join(sc.caveats(o.metrics))
-            if why:
+            if why and (point, o.case.mix.name) not in told:
+                # Once: the folds ask the full fit's questions again.
+                told.add((point, o.case.mix.name))
                 click.echo(f"  {o.case.mix.name} at {values}: left out: {why}", err=True)
             results[o.case.mix.name] = None if why else o.metrics
         return results

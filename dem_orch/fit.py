@@ -118,8 +118,9 @@ class Model:
         return mix.replace(**changes) if changes else mix
 
     def write(self, path: Path) -> None:
+        law = self.fitted_on.get("rolling", "relative")
         lines = [f"# dem_orch fitted model factors (dem-run fit); apply with --model "
-                 f"{Path(path).name}",
+                 f"{Path(path).name}" + ("" if law == "relative" else f" --rolling {law}"),
                  f"version = {MODEL_VERSION}", "", "[factors]"]
         lines += [f"{k} = {v:.6g}" for k, v in self.factors.items()]
         lines += ["", "[spread]  # standard deviation over the folds' fits"]

@@ -196,6 +196,8 @@ def test_a_model_is_applied_only_with_the_rolling_law_it_was_fitted_with(tmp_pat
     from dem_orch import cli
     path = tmp_path / "calibrated.toml"
     ft.Model({"mu_r": 2.0}, fitted_on=fitted_on).write(path)
+    header = path.read_text().splitlines()[0]
+    assert header.endswith("--rolling own-spin") == (fitted_on.get("rolling") == "own-spin")
     if refused:
         law = fitted_on.get("rolling", "relative")
         with pytest.raises(InputError, match=f"fitted with --rolling {law}; run with"):
