@@ -130,12 +130,10 @@ def answer_cells(result: dict, directory: Path, ref_curve: pd.DataFrame) -> str:
             f"{1e3 * dev:.0f}")
 
 
-def checks(case: Case, model, plan, frames) -> dict:
-    """What the package's own checks say of a run's frames (from the lift on): the largest
-    overlap (``dem_orch.stability``; refused above its limit) and the scene's caveats (a fill
-    that arched)."""
-    _, metrics = case.scene.analysis(model, plan).run(
-        ((f.step - frames[0].step) * model.dt, f) for f in frames)
+def checks(case: Case, metrics: dict, frames) -> dict:
+    """What the package's own checks say of a run's frames (from the lift on) and of its
+    metrics: the largest overlap (``dem_orch.stability``; refused above its limit) and the
+    scene's caveats (a fill that arched)."""
     return {"max_overlap": max(map(max_overlap_fraction, frames)),
             "caveats": case.scene.caveats(metrics)}
 
@@ -156,7 +154,9 @@ def run_variant(base: Case, lever: Lever, directory: Path) -> dict:
             # A result from before the checks were recorded: checked from its frames now.
             model = case.resolve()
             frames = list(read_frames(directory / "frames.dump"))
-            result |= checks(case, model, case.scene.plan(model), frames)
+            _, metrics = case.scene.analysis(model, case.scene.plan(model)).run(
+                ((f.step - frames[0].step) * model.dt, f) for f in frames)
+            result |= checks(case, metrics, frames)
             result_file.write_text(json.dumps(result, indent=1))
         return result
     model = case.resolve()
@@ -180,7 +180,7 @@ def run_variant(base: Case, lever: Lever, directory: Path) -> dict:
     result = {"lever": lever.name, "what": lever.what, "wall": wall,
               "particles": len(plan.packing.radii), "processes": case.processes,
               "dt": model.dt, "slump": metrics["slump"], "slump_flow": metrics["slump_flow"],
-              "t500": metrics.get("t500"), "stages": stages} | checks(case, model, plan, frames)
+              "t500": metrics.get("t500"), "stages": stages} | checks(case, metrics, frames)
     result_file.write_text(json.dumps(result, indent=1))
     return result
 
