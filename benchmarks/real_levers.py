@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import re
 import sys
 from dataclasses import dataclass, field, replace
@@ -37,6 +38,7 @@ from dem_orch.engines.base import stage_marker  # noqa: E402
 from dem_orch.execute import run_engine  # noqa: E402
 from dem_orch.fidelity import load_preset  # noqa: E402
 from dem_orch.mixes import load_materials, load_mix, load_psd  # noqa: E402
+from dem_orch.physics import G_EARTH  # noqa: E402
 from dem_orch.run import calibrate_case  # noqa: E402
 from dem_orch.scenes import load_scene  # noqa: E402
 from dem_orch.stability import MAX_OVERLAP_FRACTION, max_overlap_fraction  # noqa: E402
@@ -78,6 +80,19 @@ def multi(text: str, model) -> str:
     return _neighbor(text, line)
 
 
+def check_every(safety: float) -> Callable[[str, object], str]:
+    """Neighbour lists checked every N steps, not every step: N the most steps in which the
+    fastest grain (the fill's fall from its drop height) moves less than half the skin,
+    divided by ``safety``. Between checks each rank skips the global reduction that decides
+    whether any grain moved that far."""
+    def deck(text: str, model) -> str:
+        v = math.sqrt(2 * G_EARTH * model.case.scene.drop_height(model))
+        n = max(1, int(model.skin / 2 / (v * model.dt) / safety))
+        return re.sub(r"^neigh_modify\s+delay 0 every 1 check yes$",
+                      f"neigh_modify    delay 0 every {n} check yes", text, flags=re.M)
+    return deck
+
+
 def scene(**changes) -> Callable[[Case], Case]:
     return lambda c: replace(c, scene=replace(c.scene, **changes))
 
@@ -116,6 +131,8 @@ LEVERS = {
     "dt": Lever("dt", "timestep 0.45 T_R", case=dt(0.45)),
     "skin": Lever("skin", "skin 0.25 d_min", deck=skin(0.25)),
     "multi": Lever("multi", "neighbour lists by size collection", deck=multi),
+    "every": Lever("every", "neighbour lists checked every N steps (fall within skin / 4)",
+                   deck=check_every(2.0)),
     "insert": Lever("insert", "fill placed at 0.40 solid fraction",
                     case=scene(insert_packing=0.40)),
 }

@@ -634,7 +634,7 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, fill_from, 
         if df.empty:
             click.echo(f"scene {name}: none of these mixes has published results")
             continue
-        stats = va.statistics(df)
+        stats = va.statistics(df, {o.case.mix.name: o.case.mix for o in group})
         stem = out / (f"validate-{name}-{preset}-{profile.key}"
                       + (f"-{model_path.stem}" if model else "")
                       + (f"-fill{fill_from}" if fill_from else "")
@@ -667,6 +667,8 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, fill_from, 
         click.echo(f"scene {name}; deviation % of measured{fitted}{seeded}")
         click.echo(show.to_string(index=False))
         click.echo(stats.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+        click.echo("rank_ceiling: the highest rank correlation a model can reach whose "
+                   "answer moves one way with every friction and the cohesion")
         click.echo(f"written: {stem}.csv, {stem}.png")
     click.echo(f"wall time {wall:.0f} s")
     _raise_if_left_out(failed, outcomes, "the tables above leave them out")

@@ -100,6 +100,7 @@ def test_validate_reports_the_finished_runs_when_one_fails(tmp_path, monkeypatch
                                       "--out", str(tmp_path)])
     assert result.exit_code != 0
     assert "slump A2 ci seed 1: failed: max overlap reached 11% of R" in result.output
+    assert "rank_ceiling: the highest rank correlation a model can reach" in result.output
     assert "1 of 6 runs failed (listed above); the tables above leave them out" in \
         result.output
     table = (tmp_path / next(p.name for p in tmp_path.glob("validate-slump-*-stats.csv")))
