@@ -653,14 +653,18 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, fill_from, 
                                    zip(df["quantity"], df["measured"])],
                          unit=[unit[q] for q in df["quantity"]],
                          deviation=(100 * df["deviation"]).round(1))
-        # A model's factors hold for the preset they were fitted at; applied at another,
-        # the table is a test of how they carry over, and says so.
-        elsewhere = model and model.fitted_on.get("preset") not in (None, preset)
+        # A model's factors hold for the preset and engine they were fitted on; applied
+        # elsewhere, the table is a test of how they carry over, and says so.
+        fitted_on = model.fitted_on if model else {}
+        elsewhere = ", ".join(
+            f"{what} {fitted_on[key]}" for key, what, here in
+            (("preset", "at preset", preset), ("engine", "on", profile.key))
+            if fitted_on.get(key) not in (None, here))
         fitted = (f"; model {model_path.name}: " + ", ".join(
             f"{k} ×{v:.3g}" for k, v in model.factors.items())
             + (f", held-out error {100 * model.held_out_error:.1f} %"
                if model.held_out_error is not None else "")
-            + (f" (fitted at preset {model.fitted_on['preset']})" if elsewhere else "")
+            + (f" (fitted {elsewhere})" if elsewhere else "")
             ) if model else ""
         seeded = ("" if seed_list == (1,) else f"; seed {seed_list[0]}" if len(seed_list) == 1
                   else f"; each mix the mean of seeds {','.join(map(str, seed_list))}")
