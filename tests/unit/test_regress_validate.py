@@ -138,8 +138,9 @@ def test_validate_over_seeds_compares_each_mix_by_its_mean(tmp_path, monkeypatch
         bad.output
 
 
-def test_validate_names_the_preset_a_model_was_fitted_at_when_applied_at_another(
-        tmp_path, monkeypatch):
+def _validate_with_model(tmp_path, monkeypatch, fitted_on, *extra):
+    """``validate`` of B1 and C1 with a model fitted on ``fitted_on``, every run answered
+    alike by a stand-in batch, for each argument list of ``extra``: their outputs."""
     from click.testing import CliRunner
 
     from dem_orch import batch
@@ -151,36 +152,27 @@ def test_validate_names_the_preset_a_model_was_fitted_at_when_applied_at_another
                                   "arched": False}) for c in cases]
     monkeypatch.setattr(batch, "run_batch", fake_batch)
     path = tmp_path / "m.toml"
-    Model({"gamma": 1.2}, held_out_error=0.04, fitted_on={"preset": "ci"}).write(path)
+    Model({"gamma": 1.2}, held_out_error=0.04, fitted_on=fitted_on).write(path)
     args = ["validate", "--mixes", "B1,C1", "--model", str(path), "--out", str(tmp_path)]
-    same = CliRunner().invoke(cli, args + ["--preset", "ci"])
-    other = CliRunner().invoke(cli, args + ["--preset", "default"])
-    assert same.exit_code == 0 and other.exit_code == 0, same.output + other.output
-    assert "held-out error 4.0 %\n" in same.output and "fitted at" not in same.output
-    assert "held-out error 4.0 % (fitted at preset ci)\n" in other.output
+    results = [CliRunner().invoke(cli, args + list(e)) for e in extra]
+    assert all(r.exit_code == 0 for r in results), [r.output for r in results]
+    return [r.output for r in results]
+
+
+def test_validate_names_the_preset_a_model_was_fitted_at_when_applied_at_another(
+        tmp_path, monkeypatch):
+    same, other = _validate_with_model(tmp_path, monkeypatch, {"preset": "ci"},
+                                       ["--preset", "ci"], ["--preset", "default"])
+    assert "held-out error 4.0 %\n" in same and "fitted at" not in same
+    assert "held-out error 4.0 % (fitted at preset ci)\n" in other
 
 
 @pytest.mark.engine("liggghts")
 def test_validate_names_the_engine_a_model_was_fitted_on_when_applied_to_another(
         tmp_path, monkeypatch):
-    from click.testing import CliRunner
-
-    from dem_orch import batch
-    from dem_orch.cli import cli
-    from dem_orch.fit import Model
-
-    def fake_batch(cases, out, **_):
-        return [batch.Outcome(c, {"slump": 0.200, "slump_flow": 0.450, "t500": None,
-                                  "arched": False}) for c in cases]
-    monkeypatch.setattr(batch, "run_batch", fake_batch)
-    path = tmp_path / "m.toml"
-    Model({"gamma": 1.2}, held_out_error=0.04,
-          fitted_on={"preset": "ci", "engine": "lammps-20210929u2"}).write(path)
-    args = ["validate", "--mixes", "B1,C1", "--model", str(path), "--out", str(tmp_path),
-            "--engine", "liggghts"]
-    same_preset = CliRunner().invoke(cli, args)
-    other = CliRunner().invoke(cli, args + ["--preset", "default"])
-    assert same_preset.exit_code == 0 and other.exit_code == 0, other.output
-    assert "held-out error 4.0 % (fitted on lammps-20210929u2)\n" in same_preset.output
-    assert ("held-out error 4.0 % (fitted at preset ci, on lammps-20210929u2)\n"
-            in other.output)
+    engine = ["--engine", "liggghts"]
+    same_preset, other = _validate_with_model(
+        tmp_path, monkeypatch, {"preset": "ci", "engine": "lammps-20210929u2"},
+        engine, engine + ["--preset", "default"])
+    assert "held-out error 4.0 % (fitted on lammps-20210929u2)\n" in same_preset
+    assert "held-out error 4.0 % (fitted at preset ci, on lammps-20210929u2)\n" in other
