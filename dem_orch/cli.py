@@ -490,12 +490,18 @@ def _failed_line(failed, outcomes) -> str:
     return f"{len(failed)} of {len(outcomes)} runs failed (listed above)"
 
 
-def _raise_if_left_out(failed, finished, left_out: str) -> None:
+def _raise_if_left_out(failed, finished, left_out: str, caveated=()) -> None:
     """After the ``finished`` runs' results are printed: the error naming the ``failed``
-    ones, and ``left_out``, where the printed results leave them out."""
-    if failed:
+    ones and the ``caveated`` ones (finished, but not the scene's quantity), and
+    ``left_out``, where the printed results leave them out."""
+    if failed or caveated:
         from .errors import EngineError
-        raise EngineError(f"{_failed_line(failed, finished + failed)}; {left_out}")
+        line = _failed_line(failed, finished + failed) if failed else \
+            f"{len(caveated)} of {len(finished + failed)} runs left out for a caveat (listed above)"
+        if failed and caveated:
+            line = line.replace(" (listed above)", f", {len(caveated)} left out for a caveat "
+                                "(listed above)")
+        raise EngineError(f"{line}; {left_out}")
 
 
 def _beside(stem: Path, suffix: str) -> Path:
@@ -628,8 +634,17 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, fill_from, 
     out.mkdir(parents=True, exist_ok=True)
     # The finished runs are compared even when some failed: the table says how many mixes
     # it holds, the failures are listed above it, and the exit status is still an error.
+    caveated = []
     for name, group in _by_scene(outcomes).items():
         sc = group[0].case.scene
+        # A run whose answer carries a caveat (a fill that arched: its slump counts a void)
+        # is not the test's quantity; compared, it would pass for one.
+        doubtful = [o for o in group if sc.caveats(o.metrics)]
+        for o in doubtful:
+            click.echo(f"  {name} {o.case.mix.name} {o.case.fidelity.name} seed {o.case.seed}: "
+                       f"left out: {'; '.join(sc.caveats(o.metrics))}", err=True)
+        caveated += doubtful
+        group = [o for o in group if o not in doubtful]
         df = va.compare(_seed_means(group), sc)
         if df.empty:
             click.echo(f"scene {name}: none of these mixes has published results")
@@ -675,7 +690,7 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, fill_from, 
                    "answer moves one way with every friction and the cohesion")
         click.echo(f"written: {stem}.csv, {stem}.png")
     click.echo(f"wall time {wall:.0f} s")
-    _raise_if_left_out(failed, outcomes, "the tables above leave them out")
+    _raise_if_left_out(failed, outcomes, "the tables above leave them out", caveated)
 
 
 @cli.command()

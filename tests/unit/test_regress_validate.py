@@ -109,6 +109,32 @@ def test_validate_reports_the_finished_runs_when_one_fails(tmp_path, monkeypatch
         "-stats.csv", ".csv")).read_text()
 
 
+@pytest.mark.engine
+def test_validate_leaves_out_a_run_whose_fill_arched(tmp_path, monkeypatch):
+    """C1's fill arched (its cone 60 mm short of full): its slump would count the void, so
+    the tables leave C1 out, the run is named, and the exit status is an error."""
+    from click.testing import CliRunner
+
+    from dem_orch import batch
+    from dem_orch.cli import cli
+
+    def fake_batch(cases, out, **_):
+        return [batch.Outcome(c, {"slump": 0.20 + 0.01 * i, "slump_flow": 0.45 + 0.01 * i,
+                                  "t500": None, "fill_complete": c.mix.name != "C1",
+                                  "initial_top": 0.24 if c.mix.name == "C1" else 0.30})
+                for i, c in enumerate(cases)]
+    monkeypatch.setattr(batch, "run_batch", fake_batch)
+    result = CliRunner().invoke(cli, ["validate", "--mixes", "A1,B1,C1,C3",
+                                      "--out", str(tmp_path)])
+    assert result.exit_code != 0
+    assert "slump C1 ci seed 1: left out: the cone was not full when the lift started (heap " \
+        "top 240 mm, cone 300 mm)" in result.output
+    assert "1 of 4 runs left out for a caveat (listed above); the tables above leave them out" \
+        in result.output
+    (table,) = tmp_path.glob("validate-slump-ci-*[!s].csv")
+    assert "C1" not in table.read_text() and "C3" in table.read_text()
+
+
 def test_validate_over_seeds_compares_each_mix_by_its_mean(tmp_path, monkeypatch):
     """Two seeds a mix, B1's 10 mm apart: the table holds their mean, the header names the
     seeds, and the files say which seeds they average."""
