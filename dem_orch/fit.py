@@ -122,7 +122,10 @@ class Model:
         lines = [f"# dem_orch fitted model factors (dem-run fit); apply with --model "
                  f"{Path(path).name}" + ("" if law == "relative" else f" --rolling {law}"),
                  f"version = {MODEL_VERSION}", "", "[factors]"]
-        lines += [f"{k} = {v:.6g}" for k, v in self.factors.items()]
+        # Every digit of a factor: applied, the model then asks the fit's own runs again (a
+        # factor off in the seventh digit is another state point, whose chaotic flow lands
+        # anywhere in the seed scatter).
+        lines += [f"{k} = {float(v)!r}" for k, v in self.factors.items()]
         lines += ["", "[spread]  # standard deviation over the folds' fits"]
         lines += [f"{k} = {v:.6g}" for k, v in self.spread.items()]
         lines += ["", "[errors]  # mean absolute relative deviation from the experiments"]

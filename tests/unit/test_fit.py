@@ -133,6 +133,16 @@ def test_the_model_file_round_trips_and_scales_the_mix(tmp_path):
     assert (scaled.mu_s_pp, scaled.e_pp) == (b1.mu_s_pp, b1.e_pp)
 
 
+def test_the_model_file_keeps_every_digit_of_a_fitted_factor(tmp_path):
+    # A factor as the optimiser leaves it: read back, it must scale a mix to the very
+    # parameters the fit ran, or the model's runs are other state points than the fit's.
+    fitted = {"gamma": 1.0139906418820345, "mu_r": 3.5142226010791}
+    ft.Model(fitted).write(tmp_path / "m.toml")
+    back = ft.Model.load(tmp_path / "m.toml")
+    assert back.factors == fitted
+    assert back.apply(load_mix("A1")) == ft.Model(fitted).apply(load_mix("A1"))
+
+
 @pytest.mark.parametrize("spec, words", [
     ("gamma", "give name=low:high"), ("gamma=2:1", "out of order"),
     ("viscosity=0.5:2", "unknown factor 'viscosity'"), ("gamma=0:2", "out of order")])
