@@ -486,8 +486,13 @@ def _run_all(cases, out, jobs, desc, partial=False):
     return outcomes, wall
 
 
-def _failed_line(failed, outcomes) -> str:
-    return f"{len(failed)} of {len(outcomes)} runs failed (listed above)"
+def _failed_line(failed, outcomes, caveated=()) -> str:
+    """How many of ``outcomes`` failed, and how many more were left out for a caveat."""
+    counts = [f"{len(failed)} of {len(outcomes)} runs failed"] if failed else []
+    if caveated:
+        counts.append(f"{len(caveated)} left out for a caveat" if failed else
+                      f"{len(caveated)} of {len(outcomes)} runs left out for a caveat")
+    return ", ".join(counts) + " (listed above)"
 
 
 def _raise_if_left_out(failed, finished, left_out: str, caveated=()) -> None:
@@ -496,12 +501,7 @@ def _raise_if_left_out(failed, finished, left_out: str, caveated=()) -> None:
     ``left_out``, where the printed results leave them out."""
     if failed or caveated:
         from .errors import EngineError
-        line = _failed_line(failed, finished + failed) if failed else \
-            f"{len(caveated)} of {len(finished + failed)} runs left out for a caveat (listed above)"
-        if failed and caveated:
-            line = line.replace(" (listed above)", f", {len(caveated)} left out for a caveat "
-                                "(listed above)")
-        raise EngineError(f"{line}; {left_out}")
+        raise EngineError(f"{_failed_line(failed, finished + failed, caveated)}; {left_out}")
 
 
 def _beside(stem: Path, suffix: str) -> Path:
@@ -639,12 +639,16 @@ def validate(mix_spec, preset, scene, engine, engine_path, mix_file, fill_from, 
         sc = group[0].case.scene
         # A run whose answer carries a caveat (a fill that arched: its slump counts a void)
         # is not the test's quantity; compared, it would pass for one.
-        doubtful = [o for o in group if sc.caveats(o.metrics)]
-        for o in doubtful:
-            click.echo(f"  {name} {o.case.mix.name} {o.case.fidelity.name} seed {o.case.seed}: "
-                       f"left out: {'; '.join(sc.caveats(o.metrics))}", err=True)
-        caveated += doubtful
-        group = [o for o in group if o not in doubtful]
+        kept = []
+        for o in group:
+            notes = sc.caveats(o.metrics)
+            if notes:
+                click.echo(f"  {name} {o.case.mix.name} {o.case.fidelity.name} seed "
+                           f"{o.case.seed}: left out: {'; '.join(notes)}", err=True)
+                caveated.append(o)
+            else:
+                kept.append(o)
+        group = kept
         df = va.compare(_seed_means(group), sc)
         if df.empty:
             click.echo(f"scene {name}: none of these mixes has published results")
