@@ -1080,7 +1080,10 @@ def list_() -> None:
             click.echo(f"  {engine}: none found")
         for exe in found:
             try:
-                click.echo(f"  {probe(engine, exe).describe()}")
+                profile = probe(engine, exe)
+                click.echo(f"  {profile.describe()}")
+                if hasattr(profile.capabilities, "summary"):
+                    click.echo(f"    {profile.capabilities.summary()}")
             except DemOrchError as exc:
                 click.echo(f"  {engine} {exe}: unusable ({exc})")
 

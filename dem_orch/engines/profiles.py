@@ -21,15 +21,26 @@ from ..paths import ROOT
 class Capabilities:
     """What a build can do for a granular scene, as measured on the builds named in ``seen``.
 
-    damping        normal damping model to use with JKR cohesion
-    wall_cohesion  cohesion law the wall fixes survive with ("jkr", "dmt")
-    wall_modulus   how a wall fix turns its one E and ν into a pair modulus
+    damping             normal damping model to use with JKR cohesion
+    wall_cohesion       cohesion law the wall fixes survive with ("jkr", "dmt")
+    wall_modulus        how a wall fix turns its one E and ν into a pair modulus
+    wall_friction_load  the normal force a cohesive wall contact's friction and rolling
+                        torque are capped at μ times: "net" (|F_n|) or "net+2pulloff"
+                        (|F_n + 2 F_pulloff|, as every JKR contact of both builds)
     """
 
     seen: str
     damping: str
     wall_cohesion: str
     wall_modulus: str
+    wall_friction_load: str
+
+    def summary(self) -> str:
+        """One line on how this build's decks model a contact: its damping and its walls."""
+        cap = {"net": "μ·|F_n|", "net+2pulloff": "μ·|F_n + 2F_pulloff|"}
+        return (f"{self.damping} damping; {self.wall_cohesion.upper()} walls, friction and "
+                f"rolling capped at {cap[self.wall_friction_load]} (grain contacts: "
+                f"{cap['net+2pulloff']})")
 
 
 @dataclass(frozen=True)
@@ -57,16 +68,19 @@ class GranCapabilities:
 
 
 # Keyed by the first release date each row applies from. 2021: tsuji+JKR is accepted but JKR
-# walls give KE = -nan at the first wall contact, and the wall modulus is E/(2(1-ν)).
-# 2025: tsuji and coeff_restitution are refused with JKR/DMT; walls follow the docs.
+# walls give KE = -nan at the first wall contact (their force stops being a number as a
+# grain's neck stretches beyond contact), and the wall modulus is E/(2(1-ν)); its DMT walls
+# cap friction at μ|F_n|, so a grain resting on the plate with its weight W holds μW where a
+# JKR contact holds μ(W + 2 F_pulloff). 2025: tsuji and coeff_restitution are refused with
+# JKR/DMT; walls follow the docs, DMT ones capped as JKR's. (benchmarks/build_terms.py)
 # LIGGGHTS prints no release date, so its rows are keyed by version number. 3.8.0 checks E
 # against 5e6–1e9 Pa in SI units (its own ERROR names the override commands).
 CAPABILITIES: dict[str, list[tuple]] = {
     "lammps": [
         (date(2020, 1, 1), Capabilities("LAMMPS 29 Sep 2021 update 2 (Debian)", "tsuji",
-                                        "dmt", "2(1-nu)")),
+                                        "dmt", "2(1-nu)", "net")),
         (date(2023, 1, 1), Capabilities("LAMMPS 22 Jul 2025 update 4 (PyPI)", "viscoelastic",
-                                        "jkr", "2(1-nu^2)")),
+                                        "jkr", "2(1-nu^2)", "net+2pulloff")),
     ],
     "liggghts": [
         ((3, 8, 0), GranCapabilities("LIGGGHTS-PUBLIC 3.8.0 (Debian)", "coefficientRestitution",
