@@ -18,6 +18,8 @@ def summary_table(metrics: dict, scene) -> str:
     """A short table of one run's results: the scene's metrics, then the run's facts."""
     rows = [("mix", metrics["mix"]), ("scene", metrics["scene"]),
             ("fidelity", metrics["fidelity"]), ("engine", metrics["engine"])]
+    if metrics.get("contact"):
+        rows.append(("contact", metrics["contact"]))
     rows += [(m.label, m.show(metrics.get(m.name))) for m in scene.metrics
              if m.name in metrics]
     t0 = metrics["stages"][metrics["t0_stage"]]["start"] * metrics["dt"]

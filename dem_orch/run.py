@@ -201,7 +201,15 @@ def _serve(case: Case, ws: Workspace, vtk: bool) -> dict | None:
         notice(f"{ws.final}: pictures not drawn ({exc.strerror}); the finished result is "
                "served without them")
     _tell_caveats(case, metrics)
-    return metrics | {"cached": True}
+    # The build's contact summary is the build's, not the run's: results written before it
+    # was recorded get it from the profile that made them (the run's name holds the build).
+    return {**_contact_summary(case), **metrics, "cached": True}
+
+
+def _contact_summary(case: Case) -> dict:
+    """How the build models a contact (``Capabilities.summary``), where it says."""
+    summary = getattr(case.profile.capabilities, "summary", None)
+    return {"contact": summary()} if summary else {}
 
 
 # --- stages and restart points ---
@@ -414,6 +422,7 @@ def _execute(case: Case, directory: Path, resume: bool = True, progress: bool = 
         "mix": case.mix.name, "scene": scene.name, "kind": scene.kind,
         "fidelity": case.fidelity.name, "seed": case.seed,
         "engine": case.profile.describe(), "engine_key": case.profile.key,
+        **_contact_summary(case),
         "particles": n0, "particles_placed": deck.meta["particles_placed"],
         "lost_grains": n0 - len(frames[-1]), "dt": dt,
         "rayleigh_time": model.rayleigh_time,

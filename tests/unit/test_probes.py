@@ -91,3 +91,13 @@ def test_each_probe_carries_the_contact_it_probes(name):
 def test_an_unknown_probe_is_refused_by_name():
     with pytest.raises(ValueError, match="unknown probe 'pair-twist'"):
         probes.render("pair-twist", G, PP, PW)
+
+
+def test_each_lammps_build_names_its_wall_cap():
+    """What a run's table says of its walls is the build's declared cap."""
+    from dem_orch.engines.profiles import CAPABILITIES
+    said = {c.wall_friction_load: c.summary() for _, c in CAPABILITIES["lammps"]}
+    assert said.keys() == {"net", "net+2pulloff"}
+    assert "walls, friction and rolling capped at μ·|F_n| (" in said["net"]
+    assert "walls, friction and rolling capped at μ·|F_n + 2F_pulloff| (" in \
+        said["net+2pulloff"]
