@@ -31,6 +31,12 @@ from dem_orch.run import calibrate_case
 from dem_orch.scenes import load_scene
 
 
+def same_model(case: Case, wall: str) -> Case:
+    """The case on its build with the damping every build takes and the wall law ``wall``."""
+    caps = replace(case.profile.capabilities, damping="viscoelastic", wall_cohesion=wall)
+    return replace(case, profile=replace(case.profile, capabilities=caps))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--lmp-2025", required=True, help="the 2025 build's lmp")
@@ -44,12 +50,10 @@ def main() -> None:
     args = ap.parse_args()
     mats = load_materials()
     builds = {"2021": detect("lammps", args.lmp_2021), "2025": detect("lammps", args.lmp_2025)}
-    same = {"damping": "viscoelastic", "wall_cohesion": args.wall}
-    cases = {b: (lambda c: replace(c, profile=replace(
-        c.profile, capabilities=replace(c.profile.capabilities, **same))))(
-        Case(load_mix(args.mix), load_scene("slump"), load_preset(args.fidelity), p,
-             mats["glass"], mats["steel"], load_psd()))
-        for b, p in builds.items()}
+    cases = {b: same_model(Case(load_mix(args.mix), load_scene("slump"),
+                                load_preset(args.fidelity), p, mats["glass"], mats["steel"],
+                                load_psd()), args.wall)
+             for b, p in builds.items()}
     model = cases["2025"].resolve()
     inputs = {k: v["input"] for k, v in calibrate_case(cases["2025"], model).items()}
     contacts = {b: c.template.contacts(c.resolve(), inputs) for b, c in cases.items()}
@@ -71,16 +75,18 @@ def main() -> None:
         a, b = data["2021"], data["2025"]
         n = min(len(a), len(b))
         for j, q in enumerate(probes.COLUMNS):
-            top = max(np.abs(a[:n, j]).max(), np.abs(b[:n, j]).max())
-            if not top > 0 and not np.isnan(top):
-                continue
+            x, y = np.abs(a[:n, j]), np.abs(b[:n, j])
             bad = {k: int(np.argmax(np.isnan(d[:n, j]))) for k, d in data.items()
                    if np.isnan(d[:n, j]).any()}
-            diff = np.abs(a[:n, j] - b[:n, j])
+            top = np.nanmax(np.concatenate([x, y, [0.0]]))
+            if top == 0 and not bad:
+                continue   # a quantity this probe does not load
+            diff = np.nanmax(np.concatenate([np.abs(a[:n, j] - b[:n, j]), [0.0]]))
             note = "; ".join(f"{k}: not a number from step {s}" for k, s in bad.items())
-            print(f"| {name} | {q} | {np.nanmax(np.abs(a[:n, j])):.4g} | "
-                  f"{np.nanmax(np.abs(b[:n, j])):.4g} | {np.nanmax(diff):.3g} | "
-                  f"{np.nanmax(diff) / top:.1%}{' (' + note + ')' if note else ''} |")
+            share = f"{diff / top:.1%}" if top else "—"
+            print(f"| {name} | {q} | {np.nanmax(x, initial=0):.4g} | "
+                  f"{np.nanmax(y, initial=0):.4g} | {diff:.3g} | "
+                  f"{share}{' (' + note + ')' if note else ''} |")
         if name.endswith("slide") and not name.startswith("pair"):
             plateaus = {k: probes.slide_plateau(d) for k, d in data.items()}
             caps[name] = {k: ft / (pw.mu_s * fn) for k, (ft, fn) in plateaus.items()}

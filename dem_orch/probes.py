@@ -50,7 +50,7 @@ PAST_SLIP = 3.0
 PAST_NECK = 3.0
 #: the orbits travel this many neighbour skins, so that the lists are rebuilt on the way
 ORBIT_SKINS = 3.0
-#: the curved wall's radius, in mean grain radii: as the cone's near its foot
+#: the curved wall's radius, in mean grain radii: curved more tightly than the cone's top
 CYLINDER_RADII = 4.0
 #: dumped per atom: force and torque, the quantities a probe compares
 COLUMNS = ("fx", "fy", "fz", "tqx", "tqy", "tqz")
