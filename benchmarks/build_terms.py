@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from dataclasses import replace
 
 import numpy as np
 
@@ -29,12 +28,6 @@ from dem_orch.fidelity import load_preset
 from dem_orch.mixes import load_materials, load_mix, load_psd
 from dem_orch.run import calibrate_case
 from dem_orch.scenes import load_scene
-
-
-def same_model(case: Case, wall: str) -> Case:
-    """The case on its build with the damping every build takes and the wall law ``wall``."""
-    caps = replace(case.profile.capabilities, damping="viscoelastic", wall_cohesion=wall)
-    return replace(case, profile=replace(case.profile, capabilities=caps))
 
 
 def main() -> None:
@@ -50,9 +43,8 @@ def main() -> None:
     args = ap.parse_args()
     mats = load_materials()
     builds = {"2021": detect("lammps", args.lmp_2021), "2025": detect("lammps", args.lmp_2025)}
-    cases = {b: same_model(Case(load_mix(args.mix), load_scene("slump"),
-                                load_preset(args.fidelity), p, mats["glass"], mats["steel"],
-                                load_psd()), args.wall)
+    cases = {b: Case(load_mix(args.mix), load_scene("slump"), load_preset(args.fidelity),
+                     probes.same_model(p, args.wall), mats["glass"], mats["steel"], load_psd())
              for b, p in builds.items()}
     model = cases["2025"].resolve()
     inputs = {k: v["input"] for k, v in calibrate_case(cases["2025"], model).items()}

@@ -1082,8 +1082,9 @@ def list_() -> None:
             try:
                 profile = probe(engine, exe)
                 click.echo(f"  {profile.describe()}")
-                if hasattr(profile.capabilities, "summary"):
-                    click.echo(f"    {profile.capabilities.summary()}")
+                summary = profile.contact_summary()
+                if summary:
+                    click.echo(f"    {summary}")
             except DemOrchError as exc:
                 click.echo(f"  {engine} {exe}: unusable ({exc})")
 

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -71,6 +71,14 @@ class Geometry:
     load: float
     dt: float
     skin: float
+
+
+def same_model(profile, wall: str = "dmt"):
+    """``profile`` with the damping every LAMMPS build takes (viscoelastic) and the wall law
+    ``wall``: two builds so given render decks that differ only in the wall modulus each
+    types for the same contact stiffness."""
+    caps = replace(profile.capabilities, damping="viscoelastic", wall_cohesion=wall)
+    return replace(profile, capabilities=caps)
 
 
 def loaded_overlap(load: float, e_eff: float, r_eff: float) -> float:

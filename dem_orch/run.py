@@ -207,9 +207,9 @@ def _serve(case: Case, ws: Workspace, vtk: bool) -> dict | None:
 
 
 def _contact_summary(case: Case) -> dict:
-    """How the build models a contact (``Capabilities.summary``), where it says."""
-    summary = getattr(case.profile.capabilities, "summary", None)
-    return {"contact": summary()} if summary else {}
+    """How the build models a contact, where it says (``EngineProfile.contact_summary``)."""
+    summary = case.profile.contact_summary()
+    return {"contact": summary} if summary else {}
 
 
 # --- stages and restart points ---

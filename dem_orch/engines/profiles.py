@@ -129,6 +129,12 @@ class EngineProfile:
     def describe(self) -> str:
         return f"{self.engine} {self.version} ({self.executable})"
 
+    def contact_summary(self) -> str | None:
+        """How this build's decks model a contact (``Capabilities.summary``); None where
+        the build's capabilities do not say (LIGGGHTS)."""
+        summary = getattr(self.capabilities, "summary", None)
+        return summary() if summary else None
+
     def as_dict(self) -> dict:
         return {"engine": self.engine, "executable": self.executable, "version": self.version,
                 "released": self.released.isoformat() if self.released else None,

@@ -2,8 +2,6 @@
 friction at the normal force the build's profile declares, and the builds compute every
 grain–grain term and a wall's normal force alike."""
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
@@ -50,8 +48,7 @@ def test_the_builds_compute_grain_contacts_and_wall_loads_alike(make_case):
         pytest.skip("one LAMMPS build found; set DEM_ORCH_LMP to a second one")
     data = {}
     for profile in builds:
-        caps = replace(profile.capabilities, damping="viscoelastic", wall_cohesion="dmt")
-        case = make_case(replace(profile, capabilities=caps), preset="default")
+        case = make_case(probes.same_model(profile), preset="default")
         model, pp, pw = _resolved(case)
         g = probes.geometry(model, pp, pw)
         data[profile.key] = {
