@@ -971,14 +971,14 @@ def _duration(seconds: float) -> str:
               help="scene names, comma-separated, or all")
 @click.option("--engine", default="lammps", show_default=True, help="engine name")
 @click.option("--record", "record_dirs", multiple=True, type=click.Path(path_type=Path),
-              help="measure this finished run and keep it as its scene's reference in "
-                   "cases/costs.json (repeatable)")
+              help="measure this finished run and keep it in cases/costs.json as its "
+                   "scene's reference at its size scale (repeatable)")
 @click.option("--check", "check_dirs", multiple=True, type=click.Path(path_type=Path),
-              help="predict this finished run from its scene's reference and print the "
-                   "prediction beside what it measured (repeatable)")
+              help="predict this finished run from its scene's other measured runs and "
+                   "print the prediction beside what it measured (repeatable)")
 def cost(scenes, engine, record_dirs, check_dirs):
-    """Grains and engine time (one core) each scene's presets will take, scaled from one
-    measured run of that scene on the engine (dem_orch/cost.py says how)."""
+    """Grains and engine time (one core) each scene's presets will take, scaled from the
+    measured runs of that scene on the engine (dem_orch/cost.py says how)."""
     import pandas as pd
 
     from . import cost as cm
@@ -994,19 +994,28 @@ def cost(scenes, engine, record_dirs, check_dirs):
         rows = []
         for d in check_dirs:
             got = cm.measure(d)
-            ref = cm.reference_for(refs, got.scene, got.engine)
-            if ref is None:
-                raise InputError(f"{d}: no measured run of scene {got.scene} on {got.engine} "
-                                 "to predict it from; record one with dem-run cost --record")
+            # A run is predicted from the others: a kept run would predict itself exactly.
+            others = [r for r in cm.references_for(refs, got.scene, got.engine)
+                      if r.run != got.run]
+            if not others:
+                raise InputError(f"{d}: no other measured run of scene {got.scene} on "
+                                 f"{got.engine} to predict it from; record one with dem-run "
+                                 "cost --record")
             fid = Fidelity("run", got.size_scale, got.shear_modulus, got.dt_fraction, 0.05)
-            pr = cm.predict(ref, fid)
-            rows.append({"run": got.run, "from": f"×{ref.size_scale:g} {ref.run[:40]}",
+            pr = cm.predict(others, fid)
+            measured_core = got.engine_time * got.processes
+            rows.append({"run": got.run, "from": _cost_sources(pr),
                          "grains": f"{pr.grains_placed:,} / {got.grains_placed:,}",
                          "dt": f"{pr.dt / got.dt:.3f}",
+                         "stage lengths": " ".join(
+                             f"{pr.stage_times[k] / v['time']:.2f}"
+                             for k, v in got.stages.items() if v["time"] > 0),
                          "particle-steps": f"{pr.particle_steps / got.particle_steps:.3f}",
-                         "engine time": f"{pr.engine_time:.0f} / {got.engine_time:.0f} s",
-                         "ratio": f"{pr.engine_time / got.engine_time:.2f}"})
-        click.echo("predicted / measured:")
+                         "ranks": got.processes,
+                         "core time": f"{pr.engine_time:.0f} / {measured_core:.0f} s",
+                         "ratio": f"{pr.engine_time / measured_core:.2f}"})
+        click.echo("predicted / measured (stage lengths per stage; core time: the engine's "
+                   "wall time times its ranks):")
         click.echo(_shown(pd.DataFrame(rows)))
         return
     names = list(available()) if scenes == "all" else [s.strip() for s in scenes.split(",")]
@@ -1014,27 +1023,35 @@ def cost(scenes, engine, record_dirs, check_dirs):
     rows = []
     for name in names:
         scene = load_scene(name)
-        ref = cm.reference_for(refs, name, engine)
+        measured = cm.references_for(refs, name, engine)
         limit = getattr(scene, "largest_size_scale", None)
         for preset, fid in load_presets(scene=name).items():
             row = {"scene": name, "preset": preset, "size": f"×{fid.size_scale:g}"}
             if limit is not None and fid.size_scale > limit(d_max) * (1 + 1e-9):
                 rows.append(row | {"grains": "refused: grains too coarse for the scene"})
                 continue
-            if ref is None:
+            if not measured:
                 rows.append(row | {"grains": f"no measured {engine} run"})
                 continue
-            pr = cm.predict(ref, fid)
+            pr = cm.predict(measured, fid)
             rows.append(row | {"grains": f"{pr.grains_placed:,} → {pr.grains:,}",
                                "dt": f"{pr.dt:.2e} s",
                                "particle-steps": f"{pr.particle_steps:.2e}",
                                "engine time": _duration(pr.engine_time),
-                               "from": f"×{ref.size_scale:g}, {ref.engine_time:.0f} s, "
-                                       f"{1e6 * ref.cost_per_particle_step:.2f} µs"})
+                               "from": _cost_sources(pr)})
     click.echo(f"{engine}, one core; grains placed → after the strike-off; scaled from the "
-               "measured run in the last column (its size scale, engine time and cost per "
-               "particle-step):")
+               "measured runs in the last column (the one whose time per particle-step it "
+               "takes, and the size scales the stage lengths come from):")
     click.echo(_shown(pd.DataFrame(rows)))
+
+
+def _cost_sources(pr) -> str:
+    t = pr.timing
+    per = (t.cost_per_particle_step if t.processes == 1 else t.core_cost_per_particle_step)
+    ranks = "" if t.processes == 1 else f" on {t.processes} ranks"
+    lengths = ", ".join(f"×{s:g}" for s in pr.length_scales)
+    return (f"×{t.size_scale:g}, {t.engine_time:.0f} s{ranks}, {1e6 * per:.2f} µs; "
+            f"lengths {lengths}")
 
 
 def _knobs(p) -> str:

@@ -1,25 +1,33 @@
 """What a run will cost, before it runs: grains, steps and engine time predicted for a scene at
-a fidelity from one measured run of that scene on that engine.
+a fidelity from measured runs of that scene on that engine.
 
 A measured run (:func:`measure`) gives, per stage, its simulated length (s) and its
 particle-steps (Σ grains × steps, from the engine's thermo rows, so that a stage whose grain
 count changes, as the V-funnel's discharge, counts at its own sizes), and the engine's time
-per particle-step. A prediction (:func:`predict`) keeps the stages' simulated lengths and the
-cost per particle-step, and scales the rest with the fidelity:
+per particle-step. A prediction (:func:`predict`) starts from the measured run nearest in
+size scale and scales it with the fidelity:
 
 - grains ∝ s⁻³ at size scale s: a scene fills a given solid volume, whatever the grains;
 - the timestep ∝ s·f·√(1/G), f the fraction of the Rayleigh time T_R = πR√(ρ/G)/(0.1631ν +
   0.8766) of the smallest sphere (R ∝ s) and G the model shear modulus;
-- particle-steps ∝ grains / timestep, so the engine time ∝ s⁻⁴ / f · √G.
+- a stage's simulated length: stages that end on a rule (at rest, drained) last as long as
+  the grains take, and that moves with their size (the slump's fill and flow end 0.75 and
+  1.8 s after they start at ×2, 0.55 and 1.35 s at real sizes). With runs of the scene at two
+  or more size scales, each stage's length follows the power law through the two nearest
+  the one asked for; with one, it keeps that run's;
+- particle-steps ∝ grains × stage length / timestep, so at fixed stage lengths the engine time
+  ∝ s⁻⁴ / f · √G;
+- the engine time per particle-step: that of the nearest run made on one core. A run on
+  several MPI ranks gives stage lengths and particle-steps, but its time per particle-step is
+  the ranks' wall time, not one core's; it is used (times its ranks, as core time) only where
+  no one-core run exists.
 
 What this leaves out, and what the check against measured runs (``dem-run cost --check``)
-measures: stages that end on a rule (at rest, drained) last as long as the grains take, which
-moves somewhat with the grains' size; the cost per particle-step moves with the share of
-grains at a wall (larger at coarse sizes) and with the neighbour lists' skin; MPI ranks are
-not modelled (one core).
+measures: the cost per particle-step moves with the share of grains at a wall (larger at
+coarse sizes), with the neighbour lists' skin, and with the machine's speed on the day.
 
-The measured runs are kept in ``cases/costs.json``, each with its run's name, written by
-``dem-run cost --record RUN_DIR...``.
+The measured runs are kept in ``cases/costs.json``, one per scene, engine build and size
+scale, each with its run's name, written by ``dem-run cost --record RUN_DIR...``.
 """
 
 from __future__ import annotations
@@ -42,7 +50,7 @@ COSTS = CASES / "costs.json"
 class RunCost:
     """One measured run: its scene, engine build and fidelity numbers; grains placed and at
     the first stage after the strike-off; the timestep (s); per stage, simulated length (s)
-    and particle-steps; the engine's wall time (s)."""
+    and particle-steps; the engine's wall time (s) on ``processes`` MPI ranks."""
 
     run: str
     scene: str
@@ -55,6 +63,7 @@ class RunCost:
     grains: int
     stages: dict[str, dict[str, float]] = field(default_factory=dict)
     engine_time: float = 0.0
+    processes: int = 1
 
     @property
     def particle_steps(self) -> float:
@@ -62,21 +71,31 @@ class RunCost:
 
     @property
     def cost_per_particle_step(self) -> float:
-        """Engine time per particle-step, s."""
+        """Engine wall time per particle-step, s, on the run's ``processes`` ranks."""
         return self.engine_time / self.particle_steps
+
+    @property
+    def core_cost_per_particle_step(self) -> float:
+        """Core time per particle-step, s: the wall time times the ranks that shared it."""
+        return self.cost_per_particle_step * self.processes
 
 
 @dataclass(frozen=True)
 class Prediction:
-    """Grains placed and after the strike-off, timestep (s), particle-steps and engine time
-    (s) of a scene at a fidelity, and the measured run it was scaled from."""
+    """Grains placed and after the strike-off, timestep (s), per stage its simulated length
+    (s), particle-steps and engine time (s, one core) of a scene at a fidelity; the measured
+    run it was scaled from, the one whose time per particle-step it took, and the size scales
+    of the runs the stage lengths came from."""
 
     grains_placed: int
     grains: int
     dt: float
+    stage_times: dict[str, float]
     particle_steps: float
     engine_time: float
     reference: RunCost
+    timing: RunCost
+    length_scales: tuple[float, ...]
 
 
 def _read_json(path: Path, what: str) -> dict:
@@ -120,21 +139,61 @@ def measure(run_dir: Path) -> RunCost:
                        dt_fraction=float(fid["dt_fraction"]), dt=dt,
                        grains_placed=int(metrics["particles_placed"]),
                        grains=int(metrics["particles"]), stages=per_stage,
-                       engine_time=float(metrics["engine_time"]))
+                       engine_time=float(metrics["engine_time"]),
+                       processes=int(state.get("processes", 1)))
     except FileNotFoundError as exc:
         raise InputError(f"{run_dir}: no engine log {Path(exc.filename).name}; {need}") from None
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"{run_dir}: a finished run's record lacks {exc}; {need}") from None
 
 
-def predict(ref: RunCost, fidelity: Fidelity) -> Prediction:
-    """``ref``'s scene on its engine at ``fidelity`` (module docstring)."""
-    grains = (ref.size_scale / fidelity.size_scale) ** 3
-    dt = (ref.dt * fidelity.size_scale / ref.size_scale * fidelity.dt_fraction / ref.dt_fraction
+def _distance(run: RunCost, size_scale: float) -> float:
+    return abs(math.log(run.size_scale / size_scale))
+
+
+def stage_time(refs: list[RunCost], stage: str, size_scale: float) -> tuple[float, tuple]:
+    """Simulated length (s) of ``stage`` at ``size_scale``, and the size scales it came from:
+    the power law through the two runs of ``refs`` nearest in size scale (of distinct
+    scales) that have the stage, or the nearest run's own length if only one scale has it."""
+    have = {}
+    for r in sorted(refs, key=lambda r: _distance(r, size_scale)):
+        t = r.stages.get(stage, {}).get("time", 0.0)
+        if t > 0 and r.size_scale not in have:
+            have[r.size_scale] = t
+    if not have:
+        return 0.0, ()
+    (sa, ta), *rest = have.items()
+    if not rest:
+        return ta, (sa,)
+    sb, tb = rest[0]
+    k = math.log(tb / ta) / math.log(sb / sa)
+    return ta * (size_scale / sa) ** k, (sa, sb)
+
+
+def predict(refs: RunCost | list[RunCost], fidelity: Fidelity) -> Prediction:
+    """The scene of ``refs`` (measured runs of one scene on one engine build) at ``fidelity``
+    (module docstring)."""
+    refs = [refs] if isinstance(refs, RunCost) else list(refs)
+    if not refs:
+        raise InputError("cost: no measured run to predict from; record one with dem-run "
+                         "cost --record")
+    s = fidelity.size_scale
+    ref = min(refs, key=lambda r: _distance(r, s))
+    grains = (ref.size_scale / s) ** 3
+    dt = (ref.dt * s / ref.size_scale * fidelity.dt_fraction / ref.dt_fraction
           * math.sqrt(ref.shear_modulus / fidelity.shear_modulus))
-    steps = ref.particle_steps * grains * ref.dt / dt
-    return Prediction(round(ref.grains_placed * grains), round(ref.grains * grains), dt, steps,
-                      steps * ref.cost_per_particle_step, ref)
+    times, steps, scales = {}, 0.0, set()
+    for name, st in ref.stages.items():
+        t, used = stage_time(refs, name, s)
+        times[name] = t
+        scales.update(used)
+        longer = t / st["time"] if st["time"] > 0 else 1.0
+        steps += st["particle_steps"] * grains * ref.dt / dt * longer
+    one_core = [r for r in refs if r.processes == 1]
+    timing = min(one_core or refs, key=lambda r: _distance(r, s))
+    cost = timing.cost_per_particle_step if one_core else timing.core_cost_per_particle_step
+    return Prediction(round(ref.grains_placed * grains), round(ref.grains * grains), dt, times,
+                      steps, steps * cost, ref, timing, tuple(sorted(scales)))
 
 
 def load(path: Path | None = None) -> list[RunCost]:
@@ -153,11 +212,11 @@ def load(path: Path | None = None) -> list[RunCost]:
 
 def record(runs: list[RunCost], path: Path | None = None) -> list[RunCost]:
     """Add ``runs`` to the file at ``path`` (default ``cases/costs.json``), each replacing a
-    kept run of its scene and engine build; returns what the file now holds."""
+    kept run of its scene, engine build and size scale; returns what the file now holds."""
     path = Path(path or COSTS)
-    new = {(r.scene, r.engine) for r in runs}
-    kept = [r for r in load(path) if (r.scene, r.engine) not in new] + list(runs)
-    kept.sort(key=lambda r: (r.scene, r.engine))
+    new = {(r.scene, r.engine, r.size_scale) for r in runs}
+    kept = [r for r in load(path) if (r.scene, r.engine, r.size_scale) not in new] + list(runs)
+    kept.sort(key=lambda r: (r.scene, r.engine, -r.size_scale))
     text = json.dumps({"runs": [asdict(r) for r in kept]}, indent=1) + "\n"
     tmp = path.with_suffix(".tmp")
     tmp.write_text(text)
@@ -165,11 +224,13 @@ def record(runs: list[RunCost], path: Path | None = None) -> list[RunCost]:
     return kept
 
 
-def reference_for(runs: list[RunCost], scene: str, engine: str) -> RunCost | None:
-    """The measured run of ``scene`` on the engine build ``engine`` (a key such as
-    lammps-20210929u2), or of that engine family's newest build measured."""
+def references_for(runs: list[RunCost], scene: str, engine: str) -> list[RunCost]:
+    """The measured runs of ``scene`` on the engine build ``engine`` (a key such as
+    lammps-20210929u2), or else on that engine family's newest build measured."""
     same = [r for r in runs if r.scene == scene]
     exact = [r for r in same if r.engine == engine]
+    if exact:
+        return exact
     family = [r for r in same if r.engine.split("-")[0] == engine.split("-")[0]]
-    found = exact or family
-    return found[-1] if found else None
+    newest = max((r.engine for r in family), default=None)
+    return [r for r in family if r.engine == newest]

@@ -12,13 +12,14 @@ from dem_orch.errors import InputError
 from dem_orch.fidelity import Fidelity
 
 
-def _run(tmp_path, name="ubox_small-B1-test-s1-lammps-x", scale=2.0, dt=1e-4, engine=7.0):
+def _run(tmp_path, name="ubox_small-B1-test-s1-lammps-x", scale=2.0, dt=1e-4, engine=7.0,
+         processes=1):
     """A finished run: 100 grains filled over steps 0–1000, 80 from the strike-off (step
     1000) to 1500, then 80 flowing to step 3500 with 20 leaving at step 3000."""
     d = tmp_path / name
     d.mkdir()
     (d / "state.json").write_text(json.dumps({
-        "scene": {"name": "ubox_small"},
+        "scene": {"name": "ubox_small"}, "processes": processes,
         "fidelity": {"size_scale": scale, "shear_modulus": 1e7, "dt_fraction": 0.45}}))
     (d / "metrics.json").write_text(json.dumps({
         "engine_key": "lammps-20210929u2", "dt": dt, "particles_placed": 100,
@@ -59,19 +60,54 @@ def test_a_run_predicts_itself_and_halving_the_grains_size_costs_sixteen_times(t
     assert stiff.dt == pytest.approx(1e-4 / 2 * 0.6 / 0.45)
 
 
-def test_the_file_keeps_one_run_per_scene_and_build(tmp_path):
+def test_the_file_keeps_one_run_per_scene_build_and_size_scale(tmp_path):
     path = tmp_path / "costs.json"
     assert cm.load(path) == []
     a = cm.measure(_run(tmp_path, "a"))
     b = cm.measure(_run(tmp_path, "b", engine=9.0))
-    cm.record([a], path)
+    c = cm.measure(_run(tmp_path, "c", scale=1.0, dt=0.5e-4))
+    cm.record([a, c], path)
     kept = cm.record([b], path)
-    assert [r.run for r in kept] == ["b"] and cm.load(path) == kept
-    assert cm.reference_for(kept, "ubox_small", "lammps-20250722u4").run == "b"
-    assert cm.reference_for(kept, "ubox_small", "liggghts-3.8.0") is None
+    assert [r.run for r in kept] == ["b", "c"] and cm.load(path) == kept
+    assert [r.run for r in cm.references_for(kept, "ubox_small", "lammps-20250722u4")] == [
+        "b", "c"]
+    assert cm.references_for(kept, "ubox_small", "liggghts-3.8.0") == []
     path.write_text("{not json")
     with pytest.raises(InputError, match="costs.json: unreadable"):
         cm.load(path)
+
+
+def test_stage_lengths_follow_the_power_law_through_the_two_nearest_size_scales(tmp_path):
+    # At ×2 every stage lasts 1000 × 1e-4 s per 1000 steps; at ×1 the same steps at half the
+    # timestep: each stage half as long, a power law of exponent 1 in the size scale.
+    coarse = cm.measure(_run(tmp_path, "coarse"))
+    fine = cm.measure(_run(tmp_path, "fine", scale=1.0, dt=0.5e-4, engine=20.0))
+    for ref in (coarse, fine):
+        itself = cm.predict([coarse, fine], Fidelity("x", ref.size_scale, 1e7, 0.45, 0.05))
+        assert itself.particle_steps == pytest.approx(ref.particle_steps)
+        assert itself.reference is ref
+    mid = cm.predict([coarse, fine], Fidelity("x", 1.5, 1e7, 0.45, 0.05))
+    assert mid.stage_times["flow"] == pytest.approx(0.2 * 1.5 / 2)
+    assert mid.length_scales == (1.0, 2.0)
+    # Beyond both, the law goes on: ×4 flows twice as long as ×2.
+    far = cm.predict([coarse, fine], Fidelity("x", 4.0, 1e7, 0.45, 0.05))
+    assert far.stage_times["fill"] == pytest.approx(2 * 0.1)
+    # From the coarse run alone the lengths stay its own, and real sizes cost 16 times more.
+    alone = cm.predict([coarse], Fidelity("x", 1.0, 1e7, 0.45, 0.05))
+    assert alone.stage_times["flow"] == pytest.approx(0.2)
+    assert alone.particle_steps == pytest.approx(16 * coarse.particle_steps)
+
+
+def test_the_time_per_particle_step_is_a_one_core_runs(tmp_path):
+    one = cm.measure(_run(tmp_path, "one"))
+    two = cm.measure(_run(tmp_path, "two", scale=1.0, dt=0.5e-4, engine=20.0, processes=2))
+    pr = cm.predict([one, two], Fidelity("x", 1.0, 1e7, 0.45, 0.05))
+    # The nearest run gives the steps; the one-core run the seconds per particle-step.
+    assert pr.reference is two and pr.timing is one
+    assert pr.engine_time == pytest.approx(two.particle_steps * 7.0 / one.particle_steps)
+    # With no one-core run, a two-rank run's wall time counts twice, as core time.
+    only = cm.predict([two], Fidelity("x", 1.0, 1e7, 0.45, 0.05))
+    assert only.engine_time == pytest.approx(2 * 20.0)
 
 
 @pytest.mark.parametrize("damage", ["metrics.json", "stages.json", "log.lammps"])
@@ -91,6 +127,14 @@ def test_the_command_checks_a_run_against_its_reference(tmp_path, monkeypatch):
     assert result.exit_code == 0, result.output
     # The synthetic finer run has the reference's particle-steps, not 16 times them.
     assert "112 / 100 s" in result.output and "1.12" in result.output
+    # Kept too, it is still predicted from the others alone, not from itself.
+    result = runner.invoke(cli, ["cost", "--record", str(finer), "--check", str(finer)])
+    assert result.exit_code == 0, result.output
+    assert "112 / 100 s" in result.output
+    # The table below is scaled from the coarse run alone.
+    (tmp_path / "costs.json").write_text(json.dumps({"runs": [
+        r for r in json.loads((tmp_path / "costs.json").read_text())["runs"]
+        if r["run"] == "ref"]}))
     result = runner.invoke(cli, ["cost", "--scene", "ubox_small,ubox"])
     assert result.exit_code == 0, result.output
     lines = result.output.splitlines()
@@ -108,4 +152,4 @@ def test_checking_a_run_of_a_scene_never_measured_is_refused(tmp_path, monkeypat
     monkeypatch.setattr(cm, "COSTS", tmp_path / "costs.json")
     result = CliRunner().invoke(cli, ["cost", "--check", str(_run(tmp_path))])
     assert result.exit_code != 0
-    assert "no measured run of scene ubox_small" in result.output
+    assert "no other measured run of scene ubox_small" in result.output
