@@ -12,9 +12,9 @@ size scale and scales it with the fidelity:
   0.8766) of the smallest sphere (R ∝ s) and G the model shear modulus;
 - a stage's simulated length: stages that end on a rule (at rest, drained) last as long as
   the grains take, and that moves with their size (the slump's fill and flow end 0.75 and
-  1.8 s after they start at ×2, 0.55 and 1.35 s at real sizes). With runs of the scene at two
-  or more size scales, each stage's length follows the power law through the two nearest
-  the one asked for; with one, it keeps that run's;
+  1.8 s after they start at ×2, 0.55 and 1.35 s at real sizes). Between two size scales
+  measured, each stage's length follows the power law through them; outside the scales
+  measured, it keeps the nearest run's;
 - particle-steps ∝ grains × stage length / timestep, so at fixed stage lengths the engine time
   ∝ s⁻⁴ / f · √G;
 - the engine time per particle-step: that of the nearest run made on one core. A run on
@@ -153,19 +153,25 @@ def _distance(run: RunCost, size_scale: float) -> float:
 
 def stage_time(refs: list[RunCost], stage: str, size_scale: float) -> tuple[float, tuple]:
     """Simulated length (s) of ``stage`` at ``size_scale``, and the size scales it came from:
-    the power law through the two runs of ``refs`` nearest in size scale (of distinct
-    scales) that have the stage, or the nearest run's own length if only one scale has it."""
+    between runs of ``refs`` (of distinct scales) that have the stage, the power law through
+    the nearest below and above; outside them, the nearest run's own length (the slump's lift
+    lasts 1.35 s at ×1 and 1.8 s at both ×2 and ×2.5: the law does not carry beyond)."""
     have = {}
-    for r in sorted(refs, key=lambda r: _distance(r, size_scale)):
+    for r in refs:
         t = r.stages.get(stage, {}).get("time", 0.0)
-        if t > 0 and r.size_scale not in have:
-            have[r.size_scale] = t
+        if t > 0:
+            have.setdefault(r.size_scale, t)
     if not have:
         return 0.0, ()
-    (sa, ta), *rest = have.items()
-    if not rest:
+    below = [x for x in have if x <= size_scale]
+    above = [x for x in have if x >= size_scale]
+    if not below or not above:
+        sa = min(have, key=lambda x: abs(math.log(x / size_scale)))
+        return have[sa], (sa,)
+    sa, sb = max(below), min(above)
+    ta, tb = have[sa], have[sb]
+    if sa == sb:
         return ta, (sa,)
-    sb, tb = rest[0]
     k = math.log(tb / ta) / math.log(sb / sa)
     return ta * (size_scale / sa) ** k, (sa, sb)
 

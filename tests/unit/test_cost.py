@@ -89,9 +89,11 @@ def test_stage_lengths_follow_the_power_law_through_the_two_nearest_size_scales(
     mid = cm.predict([coarse, fine], Fidelity("x", 1.5, 1e7, 0.45, 0.05))
     assert mid.stage_times["flow"] == pytest.approx(0.2 * 1.5 / 2)
     assert mid.length_scales == (1.0, 2.0)
-    # Beyond both, the law goes on: ×4 flows twice as long as ×2.
+    # Beyond the scales measured, the nearest run's lengths: ×4 as ×2, ×0.5 as ×1.
     far = cm.predict([coarse, fine], Fidelity("x", 4.0, 1e7, 0.45, 0.05))
-    assert far.stage_times["fill"] == pytest.approx(2 * 0.1)
+    assert far.stage_times["fill"] == pytest.approx(0.1) and far.length_scales == (2.0,)
+    near = cm.predict([coarse, fine], Fidelity("x", 0.5, 1e7, 0.45, 0.05))
+    assert near.stage_times["flow"] == pytest.approx(0.1) and near.length_scales == (1.0,)
     # From the coarse run alone the lengths stay its own, and real sizes cost 16 times more.
     alone = cm.predict([coarse], Fidelity("x", 1.0, 1e7, 0.45, 0.05))
     assert alone.stage_times["flow"] == pytest.approx(0.2)
