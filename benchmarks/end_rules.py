@@ -4,7 +4,8 @@ from finished runs: no run is made.
 A slump run's last stage ends when the rms grain speed falls below the scene's rest speed
 (checked every check interval from its minimum time on). Every frame of the stage is in the
 run's curve (curve.csv, one row a frame) and every check's rms speed in its log, so any other
-rule checked at the same instants can be replayed on the same run: where it would have ended
+rule checked at the same instants (the slump writes a frame at every check, each 0.05 s)
+can be replayed on the same run: where it would have ended
 the stage, what fraction of the run's steps that saves, and how far the slump and slump flow
 at that instant are from the run's own final answer.
 
