@@ -31,10 +31,10 @@ from dem_orch.engines.base import EngineTemplate
 from dem_orch.scenes import load_scene
 
 
-def lift_checks(run: Path) -> pd.DataFrame:
+def lift_checks(run: Path, metrics: dict) -> pd.DataFrame:
     """The t0 stage's frames (t from its start, s; slump and slump flow, m) joined to the
-    rms speed (m/s) the engine printed at the same step."""
-    metrics = json.loads((run / "metrics.json").read_text())
+    rms speed (m/s) the engine printed at the same step; ``metrics`` is the run's
+    metrics.json."""
     dt = metrics["dt"]
     start = metrics["stages"][metrics["t0_stage"]]["start"]
     rows = []
@@ -89,8 +89,8 @@ def main() -> None:
              ("still", 0.001), ("still", 0.002)]
     out = []
     for run in args.runs:
-        frames = lift_checks(run)
         metrics = json.loads((run / "metrics.json").read_text())
+        frames = lift_checks(run, metrics)
         steps = metrics["stages"][metrics["t0_stage"]]["end"]
         dt = metrics["dt"]
         last = frames.iloc[-1]

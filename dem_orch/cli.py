@@ -1048,11 +1048,10 @@ def cost(scenes, engine, record_dirs, check_dirs):
 def _cost_sources(pr) -> str:
     t = pr.timing
     # A run on several ranks lends its core time per particle-step (no one-core run).
-    per, unit = ((t.cost_per_particle_step, "µs") if t.processes == 1 else
-                 (t.core_cost_per_particle_step, f"core-µs, {t.processes} ranks"))
+    unit = "µs" if t.processes == 1 else f"core-µs, {t.processes} ranks"
     lengths = ", ".join(f"×{s:g}" for s in pr.length_scales)
-    return (f"×{t.size_scale:g}, {t.engine_time:.0f} s, {1e6 * per:.2f} {unit}; "
-            f"lengths {lengths}")
+    return (f"×{t.size_scale:g}, {t.engine_time:.0f} s, "
+            f"{1e6 * t.core_cost_per_particle_step:.2f} {unit}; lengths {lengths}")
 
 
 def _knobs(p) -> str:

@@ -147,8 +147,9 @@ def measure(run_dir: Path) -> RunCost:
         raise InputError(f"{run_dir}: a finished run's record lacks {exc}; {need}") from None
 
 
-def _distance(run: RunCost, size_scale: float) -> float:
-    return abs(math.log(run.size_scale / size_scale))
+def _distance(a: float, b: float) -> float:
+    """How far apart two size scales are, as a ratio either way."""
+    return abs(math.log(a / b))
 
 
 def stage_time(refs: list[RunCost], stage: str, size_scale: float) -> tuple[float, tuple]:
@@ -166,7 +167,7 @@ def stage_time(refs: list[RunCost], stage: str, size_scale: float) -> tuple[floa
     below = [x for x in have if x <= size_scale]
     above = [x for x in have if x >= size_scale]
     if not below or not above:
-        sa = min(have, key=lambda x: abs(math.log(x / size_scale)))
+        sa = min(have, key=lambda x: _distance(x, size_scale))
         return have[sa], (sa,)
     sa, sb = max(below), min(above)
     ta, tb = have[sa], have[sb]
@@ -184,7 +185,7 @@ def predict(refs: RunCost | list[RunCost], fidelity: Fidelity) -> Prediction:
         raise InputError("cost: no measured run to predict from; record one with dem-run "
                          "cost --record")
     s = fidelity.size_scale
-    ref = min(refs, key=lambda r: _distance(r, s))
+    ref = min(refs, key=lambda r: _distance(r.size_scale, s))
     grains = (ref.size_scale / s) ** 3
     dt = (ref.dt * s / ref.size_scale * fidelity.dt_fraction / ref.dt_fraction
           * math.sqrt(ref.shear_modulus / fidelity.shear_modulus))
@@ -196,10 +197,10 @@ def predict(refs: RunCost | list[RunCost], fidelity: Fidelity) -> Prediction:
         longer = t / st["time"] if st["time"] > 0 else 1.0
         steps += st["particle_steps"] * grains * ref.dt / dt * longer
     one_core = [r for r in refs if r.processes == 1]
-    timing = min(one_core or refs, key=lambda r: _distance(r, s))
-    cost = timing.cost_per_particle_step if one_core else timing.core_cost_per_particle_step
+    timing = min(one_core or refs, key=lambda r: _distance(r.size_scale, s))
     return Prediction(round(ref.grains_placed * grains), round(ref.grains * grains), dt, times,
-                      steps, steps * cost, ref, timing, tuple(sorted(scales)))
+                      steps, steps * timing.core_cost_per_particle_step, ref, timing,
+                      tuple(sorted(scales)))
 
 
 def load(path: Path | None = None) -> list[RunCost]:
