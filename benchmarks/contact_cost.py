@@ -4,8 +4,11 @@ Resumes a finished slump run (a directory of benchmarks/real_levers.py, which ke
 restart files) from one restart of its lift stage, with the run's own deck, and runs a fixed
 number of steps, once as rendered and once per variant that drops or swaps one part of the
 model: JKR cohesion (Hertz without adhesion), the rolling resistance, Tsuji's damping
-(viscoelastic), Mindlin's tangential history (a linear one), and the walls. The variants
-change the physics: they measure the price of each part, not a lever. Every variant runs
+(viscoelastic), Mindlin's tangential history (a linear one), and the walls; and, last, the
+whole grain contact swapped for the engine's granular benchmark's law, once in the general
+``granular`` style and once in the benchmark's own ``gran/hooke/history`` (the same law in
+both, so their ratio is the general style's price). The variants change the physics: they
+measure the price of each part, not a lever. Every variant runs
 alone, one after the other; prints the engine's seconds and its Pair and Modify shares, and
 µs per pair of grains in the neighbour list per step.
 
@@ -15,6 +18,7 @@ alone, one after the other; prints the engine's seconds and its Pair and Modify 
 from __future__ import annotations
 
 import argparse
+import math
 import re
 import shutil
 import sys
@@ -58,6 +62,34 @@ def no_walls(text: str) -> str:
                   r"\1\nunfix           \2", text, flags=re.M)
 
 
+def chute(style: str, r: float, density: float, e: float = 0.3):
+    """The deck's grain contact swapped for the engine benchmark's model: a linear spring,
+    velocity damping and a linear tangential history, no adhesion, no rolling resistance, in
+    the general ``granular`` style or the specialised ``gran/hooke/history``. The two are the
+    same law term by term (an oblique two-grain collision ends within 0.04 % in its normal
+    and 0.3 % in its tangential velocity in the two codes, the friction cap's details), so
+    their ratio is the general style's own price. kn is Hertz's stiffness (the deck's E and ν) at an overlap of 1 % of R* for two
+    grains of radius r (m); the damping gives restitution e for that pair."""
+    def change(text: str) -> str:
+        m = re.search(r"^pair_coeff\s+\* \* \S+ (\S+) \S+ (\S+).*$", text, flags=re.M)
+        young, nu = float(m.group(1)), float(m.group(2))
+        r_eff = r / 2
+        kn = 4 / 3 * young / (2 * (1 - nu * nu)) * math.sqrt(r_eff * 0.01 * r_eff)
+        m_eff = 4 / 3 * math.pi * r ** 3 * density / 2
+        ln_e = math.log(e)
+        gamma_n = 2 * math.sqrt(kn / m_eff) * -ln_e / math.sqrt(math.pi ** 2 + ln_e ** 2)
+        kt, mu = 2 / 7 * kn, float(re.search(r"tangential mindlin \S+ \S+ (\S+)",
+                                             m.group(0)).group(1))
+        if style == "granular":
+            new = (f"pair_style      granular\npair_coeff      * * hooke {kn:g} {gamma_n:g} "
+                   f"tangential linear_history {kt:g} 0.5 {mu:g} damping mass_velocity")
+        else:
+            new = (f"pair_style      gran/hooke/history {kn:g} {kt:g} {gamma_n:g} "
+                   f"{0.5 * gamma_n:g} {mu:g} 1\npair_coeff      * *")
+        return text[:m.start()] + new + text[m.end():]
+    return change
+
+
 VARIANTS = {
     "as rendered": lambda t: t,
     "Hertz, no JKR adhesion": hertz,
@@ -67,6 +99,7 @@ VARIANTS = {
                                                  "tangential linear_history"),
     "no cone wall": no_walls,
 }
+CHUTE = ("the benchmark's law in `granular`", "the benchmark's law in `gran/hooke/history`")
 
 
 def main() -> None:
@@ -103,7 +136,11 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     first = None
     work = args.run_dir / "contact-cost"
-    for name, change in VARIANTS.items():
+    r = model.psd.d_mean_volume / 2
+    variants = dict(VARIANTS)
+    variants[CHUTE[0]] = chute("granular", r, case.glass.density)
+    variants[CHUTE[1]] = chute("gran/hooke/history", r, case.glass.density)
+    for name, change in variants.items():
         d = work / re.sub(r"\W+", "-", name)
         shutil.rmtree(d, ignore_errors=True)
         d.mkdir(parents=True)

@@ -5,6 +5,9 @@ directory and prints: engine µs per particle-step (engine wall time over the su
 steps read from the thermo rows, so the fuller fill stage counts at its own size), and the
 orchestration overhead: (total wall time − engine wall time) / total wall time, where the
 total covers calibration lookup, packing, deck rendering, dump parsing, metrics and plots.
+Before the timed run the case's grain placement and contact calibrations are made, or read
+back, into their caches, so that the overhead is that of a scene and seed's second run on:
+a first run also places the grains and calibrates, once per machine.
 
     python benchmarks/engine_cost.py [--scene slump] [--fidelity default] [--mix B1]
 """
@@ -20,7 +23,7 @@ from dem_orch.engines.profiles import probe
 from dem_orch.fidelity import load_preset
 from dem_orch.mixes import load_materials, load_mix, load_psd
 from dem_orch.case import Case
-from dem_orch.run import run_case
+from dem_orch.run import calibrate_case, run_case
 from dem_orch.scenes import load_scene
 
 
@@ -48,6 +51,9 @@ def main() -> None:
             profile = probe(engine, exe)
             case = Case(load_mix(args.mix), load_scene(args.scene), load_preset(args.fidelity),
                         profile, mats["glass"], mats["steel"], load_psd())
+            model = case.resolve()
+            case.scene.plan(model)
+            calibrate_case(case, model)
             with tempfile.TemporaryDirectory() as tmp:
                 m = run_case(case, Path(tmp), progress=False)
                 log = Path(m["run_dir"]) / template(engine).LOG

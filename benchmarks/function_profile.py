@@ -1,0 +1,90 @@
+"""Where a step's seconds go inside the engine, function by function, grouped by role.
+
+The engine's own timing (benchmarks/stage_profile.py) puts the walls, the integration and
+gravity together under Modify, and the contact law and its maths under Pair. This samples the
+engine's call stack instead (``perf record -e cpu-clock``, a software clock that works where
+the hardware counters are not exposed) while it runs each deck given, and sums the samples of
+each function into its role: the grain–grain contact law, the maths library under it (JKR's
+cube roots), the walls' contact law, the walls' geometry (the regions), the neighbour lists,
+integration and gravity. Each deck runs in a copy of its directory, one after the other, on
+one core; each must be a deck that runs on its own (a resumed deck with its restart file, as
+benchmarks/contact_cost.py writes them). Prints engine seconds per role and each role's share.
+
+    python benchmarks/function_profile.py DECK_DIR [DECK_DIR ...] [--engine lammps]
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import shutil
+import subprocess
+import tempfile
+from collections import Counter
+from pathlib import Path
+
+from dem_orch.engines import detect, template
+
+ROLES = (
+    ("grain contacts", re.compile(r"::Pair\w*::compute|::Pair\w*::\w*force")),
+    ("maths library (cbrt, pow)", re.compile(r"^libm")),
+    ("wall contacts", re.compile(r"::FixWall\w*::")),
+    ("wall geometry (regions)", re.compile(r"::Reg\w*::|::Region::")),
+    ("neighbour lists", re.compile(r"::N(Pair|Bin|Stencil)\w*::|::Neighbor::|NeighHistory")),
+    ("integration, gravity", re.compile(r"::FixNVE\w*::|::FixGravity::")),
+)
+LOOP = re.compile(r"^Loop time of ([\d.eE+-]+) on \d+ procs for (\d+) steps with (\d+) atoms",
+                  re.M)
+SAMPLE = re.compile(r"^\s*([\d.]+)%\s+(\S+)\s+\[[.k]\]\s+(.+?)\s*$")
+
+
+def role(dso: str, symbol: str) -> str:
+    for name, pattern in ROLES:
+        if pattern.search(symbol) or pattern.search(dso):
+            return name
+    return "the rest"
+
+
+def sampled(deck_dir: Path, engine: str) -> tuple[float, int, Counter]:
+    """Run the deck in a copy of ``deck_dir`` under perf; (loop s, particle-steps, role → %)."""
+    prof = detect(engine)
+    tpl = template(prof.engine)
+    deck = next(deck_dir.glob("*.in"))
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp) / "deck"
+        shutil.copytree(deck_dir, work, ignore=shutil.ignore_patterns("*.dump", "log.*"))
+        data = work / "perf.data"
+        cmd = ["perf", "record", "-q", "-e", "cpu-clock", "-F", "2000", "-o", str(data), "--"]
+        subprocess.run(cmd + tpl.command(prof, deck.name, tpl.LOG), cwd=work, check=True,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        report = subprocess.run(["perf", "report", "-i", str(data), "--sort", "dso,symbol",
+                                 "--stdio"], capture_output=True, text=True, check=True).stdout
+        loops = LOOP.findall((work / tpl.LOG).read_text(errors="replace"))
+    seconds = sum(float(t) for t, _, _ in loops)
+    particle_steps = sum(int(s) * int(n) for _, s, n in loops)
+    shares: Counter = Counter()
+    for line in report.splitlines():
+        if m := SAMPLE.match(line):
+            shares[role(m.group(2), m.group(3))] += float(m.group(1))
+    return seconds, particle_steps, shares
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("decks", type=Path, nargs="+")
+    ap.add_argument("--engine", default="lammps")
+    args = ap.parse_args()
+    names = [r for r, _ in ROLES] + ["the rest"]
+    print("| deck | engine s | µs / particle-step | " + " | ".join(names) + " |")
+    print("|---|---|---|" + "---|" * len(names))
+    for d in args.decks:
+        seconds, particle_steps, shares = sampled(d, args.engine)
+        total = sum(shares.values()) or 1.0
+        cells = [f"{seconds * shares[n] / total:.2f} s ({100 * shares[n] / total:.0f} %)"
+                 for n in names]
+        print(f"| {d.name} | {seconds:.2f} | {1e6 * seconds / particle_steps:.3f} | "
+              + " | ".join(cells) + " |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
