@@ -68,8 +68,9 @@ def chute(style: str, r: float, density: float, e: float = 0.3):
     the general ``granular`` style or the specialised ``gran/hooke/history``. The two are the
     same law term by term (an oblique two-grain collision ends within 0.04 % in its normal
     and 0.3 % in its tangential velocity in the two codes, the friction cap's details), so
-    their ratio is the general style's own price. kn is Hertz's stiffness (the deck's E and ν) at an overlap of 1 % of R* for two
-    grains of radius r (m); the damping gives restitution e for that pair."""
+    their ratio is the general style's own price. kn is Hertz's stiffness (the deck's E and
+    ν) at an overlap of 1 % of R* for two grains of radius r (m); the damping gives
+    restitution e for that pair."""
     def change(text: str) -> str:
         m = re.search(r"^pair_coeff\s+\* \* \S+ (\S+) \S+ (\S+).*$", text, flags=re.M)
         young, nu = float(m.group(1)), float(m.group(2))

@@ -5,12 +5,13 @@ gravity together under Modify, and the contact law and its maths under Pair. Thi
 engine's call stack instead (``perf record -e cpu-clock``, a software clock that works where
 the hardware counters are not exposed) while it runs each deck given, and sums the samples of
 each function into its role: the grain–grain contact law, the maths library under it (JKR's
-cube roots), the walls' contact law, the walls' geometry (the regions), the neighbour lists,
-integration and gravity. Each deck runs in a copy of its directory, one after the other, on
-one core; each must be a deck that runs on its own (a resumed deck with its restart file, as
-benchmarks/contact_cost.py writes them). Prints engine seconds per role and each role's share.
+cube roots), the walls' contact law, the walls' geometry (regions, or LIGGGHTS' meshes), the
+neighbour lists, integration and gravity. Each deck runs in a copy of its directory, one
+after the other, on one core; each must be a deck that runs on its own (a run directory, or
+a resumed deck with its restart file as benchmarks/contact_cost.py writes them). The engine
+is the one the deck's header names. Prints engine seconds per role and each role's share.
 
-    python benchmarks/function_profile.py DECK_DIR [DECK_DIR ...] [--engine lammps]
+    python benchmarks/function_profile.py DECK_DIR [DECK_DIR ...]
 """
 
 from __future__ import annotations
@@ -25,12 +26,17 @@ from pathlib import Path
 
 from dem_orch.engines import detect, template
 
+# Checked in this order: the first role whose pattern a function's name matches takes it.
+# LIGGGHTS' contact-law terms (``ContactModels::``) serve its wall contacts too; they count
+# as grain contacts, its ``Walls::`` and mesh history as wall contacts.
 ROLES = (
-    ("grain contacts", re.compile(r"::Pair\w*::compute|::Pair\w*::\w*force")),
     ("maths library (cbrt, pow)", re.compile(r"^libm")),
-    ("wall contacts", re.compile(r"::FixWall\w*::")),
-    ("wall geometry (regions)", re.compile(r"::Reg\w*::|::Region::")),
-    ("neighbour lists", re.compile(r"::N(Pair|Bin|Stencil)\w*::|::Neighbor::|NeighHistory")),
+    ("wall contacts", re.compile(r"::FixWall\w*::|::Walls::|FixContactHistoryMesh")),
+    ("wall geometry (regions, meshes)",
+     re.compile(r"::Reg\w*::|::Region::|::TriMesh::|MultiNodeMesh|FixNeighlistMesh|::FixMesh")),
+    ("grain contacts", re.compile(r"::Pair\w*::|::PairStyles::|::ContactModels::")),
+    ("neighbour lists",
+     re.compile(r"::N(Pair|Bin|Stencil)\w*::|::Neighbor::|NeighHistory|FixContactHistory")),
     ("integration, gravity", re.compile(r"::FixNVE\w*::|::FixGravity::")),
 )
 LOOP = re.compile(r"^Loop time of ([\d.eE+-]+) on \d+ procs for (\d+) steps with (\d+) atoms",
@@ -45,14 +51,21 @@ def role(dso: str, symbol: str) -> str:
     return "the rest"
 
 
-def sampled(deck_dir: Path, engine: str) -> tuple[float, int, Counter]:
+def engine_of(deck: Path) -> str:
+    """The engine a rendered deck is for, from the header line naming its build."""
+    head = deck.read_text(errors="replace").splitlines()[:5]
+    return "liggghts" if any("LIGGGHTS" in line for line in head) else "lammps"
+
+
+def sampled(deck_dir: Path) -> tuple[float, int, Counter]:
     """Run the deck in a copy of ``deck_dir`` under perf; (loop s, particle-steps, role → %)."""
-    prof = detect(engine)
-    tpl = template(prof.engine)
     deck = next(deck_dir.glob("*.in"))
+    prof = detect(engine_of(deck))
+    tpl = template(prof.engine)
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp) / "deck"
-        shutil.copytree(deck_dir, work, ignore=shutil.ignore_patterns("*.dump", "log.*"))
+        shutil.copytree(deck_dir, work, ignore=shutil.ignore_patterns(
+            "*.dump", "log.*", "contact-cost", "runs"))
         data = work / "perf.data"
         cmd = ["perf", "record", "-q", "-e", "cpu-clock", "-F", "2000", "-o", str(data), "--"]
         subprocess.run(cmd + tpl.command(prof, deck.name, tpl.LOG), cwd=work, check=True,
@@ -72,17 +85,18 @@ def sampled(deck_dir: Path, engine: str) -> tuple[float, int, Counter]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("decks", type=Path, nargs="+")
-    ap.add_argument("--engine", default="lammps")
     args = ap.parse_args()
-    names = [r for r, _ in ROLES] + ["the rest"]
+    order = ("grain contacts", "maths library (cbrt, pow)", "wall contacts",
+             "wall geometry (regions, meshes)", "neighbour lists", "integration, gravity")
+    names = list(order) + ["the rest"]
     print("| deck | engine s | µs / particle-step | " + " | ".join(names) + " |")
     print("|---|---|---|" + "---|" * len(names))
     for d in args.decks:
-        seconds, particle_steps, shares = sampled(d, args.engine)
+        seconds, particle_steps, shares = sampled(d)
         total = sum(shares.values()) or 1.0
         cells = [f"{seconds * shares[n] / total:.2f} s ({100 * shares[n] / total:.0f} %)"
                  for n in names]
-        print(f"| {d.name} | {seconds:.2f} | {1e6 * seconds / particle_steps:.3f} | "
+        print(f"| {d.resolve().name} | {seconds:.2f} | {1e6 * seconds / particle_steps:.3f} | "
               + " | ".join(cells) + " |", flush=True)
 
 
