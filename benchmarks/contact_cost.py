@@ -3,14 +3,14 @@
 Resumes a finished slump run (a directory of benchmarks/real_levers.py, which keeps its
 restart files) from one restart of its lift stage, with the run's own deck, and runs a fixed
 number of steps, once as rendered and once per variant that drops or swaps one part of the
-model: JKR cohesion (Hertz without adhesion), the rolling resistance, Tsuji's damping
-(viscoelastic), Mindlin's tangential history (a linear one), and the walls; and, last, the
-whole grain contact swapped for the engine's granular benchmark's law, once in the general
-``granular`` style and once in the benchmark's own ``gran/hooke/history`` (the same law in
-both, so their ratio is the general style's price). The variants change the physics: they
-measure the price of each part, not a lever. Every variant runs
-alone, one after the other; prints the engine's seconds and its Pair and Modify shares, and
-µs per pair of grains in the neighbour list per step.
+model: JKR cohesion (Hertz without adhesion, or DMT's adhesion at the same pull-off force),
+the rolling resistance, Tsuji's damping (viscoelastic), Mindlin's tangential history (a
+linear one), and the walls; and, last, the whole grain contact swapped for the engine's
+granular benchmark's law, once in the general ``granular`` style and once in the
+benchmark's own ``gran/hooke/history`` (the same law in both, so their ratio is the general
+style's price). The variants change the physics: they measure the price of each part, not a
+lever. Every variant runs alone, one after the other; prints the engine's seconds and its
+Pair and Modify shares, and µs per pair of grains in the neighbour list per step.
 
     python benchmarks/contact_cost.py RUN_DIR [--mix B1] [--fidelity ci] [--steps 3000]
 """
@@ -56,6 +56,15 @@ def hertz(text: str) -> str:
                   text, flags=re.M)
 
 
+def dmt(text: str) -> str:
+    """JKR swapped for DMT at the same pull-off force: LAMMPS' JKR pulls off at 3πγR*, its DMT
+    at 4πγR*, so γ × 3/4. The damping input stays JKR's calibrated one."""
+    def swap(m: re.Match) -> str:
+        return f"{m.group(1)}dmt {m.group(2)} {0.75 * float(m.group(3)):g}"
+    return re.sub(r"^(pair_coeff\s+\S+\s+\S+\s+)jkr (\S+ \S+ \S+) (\S+)", swap, text,
+                  flags=re.M)
+
+
 def no_walls(text: str) -> str:
     """Only the plate stays: the cone is unfixed as the resumed lift starts."""
     return re.sub(r"^(fix\s+(cone|funnel|collar)\s+all wall/gran/region.*)$",
@@ -94,6 +103,7 @@ def chute(style: str, r: float, density: float, e: float = 0.3):
 VARIANTS = {
     "as rendered": lambda t: t,
     "Hertz, no JKR adhesion": hertz,
+    "DMT adhesion at JKR's pull-off force": dmt,
     "no rolling resistance": no_rolling,
     "viscoelastic damping": lambda t: _pair(t, "damping tsuji", "damping viscoelastic"),
     "linear tangential history": lambda t: _pair(t, "tangential mindlin",
