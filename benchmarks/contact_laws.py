@@ -14,6 +14,9 @@ still set every number:
 - ``rolldamp0``        LAMMPS: the rolling spring undamped
 - ``twist``            LAMMPS: with ``twisting marshall`` (stiffness, damping and cap from
                        the tangential model), a resistance to spinning about the normal
+- ``linear-tangential``  LAMMPS: Mindlin's tangential spring, which stiffens with the contact
+                       radius, swapped for a linear one of Mindlin's stiffness at an overlap
+                       of 1 % of R*
 - ``absolute``         LAMMPS: the study's own law between grains, the torque μ_r·F_n·R_i
                        against each grain's own spin (``--rolling own-spin``,
                        ``dem_orch.case.ROLLING_LAWS``), a case of its own rather than an edit
@@ -74,6 +77,26 @@ def twisting(text: str, model) -> str:
     return out
 
 
+_MINDLIN = re.compile(r"tangential mindlin (\S+)")
+
+
+def linear_tangential(text: str, model) -> str:
+    """Mindlin's tangential spring (k_t = 8G*·a, stiffening with the contact radius a) swapped
+    for a linear one of fixed stiffness, Mindlin's at a = √(R*·δ) for an overlap δ of 1 % of
+    R*: the mean grain pair's R* between grains, the mean grain's on a wall. Damping ratio and
+    friction cap as rendered."""
+    r = model.psd.d_mean_volume / 2
+
+    def line(m: re.Match) -> str:
+        r_eff = r / 2 if m.group(0).startswith("pair_coeff") else r
+        return _MINDLIN.sub(lambda t: f"tangential linear_history "
+                            f"{float(t.group(1)) * 0.1 * r_eff:.6g}", m.group(0))
+    out, n = re.subn(r"^(pair_coeff|fix) .*tangential mindlin .*$", line, text, flags=re.M)
+    if not n:
+        raise SystemExit("the deck has no tangential mindlin to replace")
+    return out
+
+
 def cdt(text: str, model) -> str:
     out, n = re.subn(r"rolling_friction epsd2", "rolling_friction cdt", text)
     if not n:
@@ -90,6 +113,8 @@ VARIANTS = {
     "rolldamp0": ("lammps", Lever("rolldamp0", "rolling spring undamped",
                                   deck=rolling_spring(1.0, 0.0))),
     "twist": ("lammps", Lever("twist", "twisting marshall", deck=twisting)),
+    "linear-tangential": ("lammps", Lever("linear-tangential", "linear tangential spring",
+                                          deck=linear_tangential)),
     "absolute": ("lammps", Lever("absolute", "rolling against each grain's own spin (pp)",
                                  case=lambda c: replace(c, rolling="own-spin"))),
     "cdt": ("liggghts", Lever("cdt", "rolling_friction cdt", deck=cdt)),
