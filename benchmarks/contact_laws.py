@@ -17,6 +17,8 @@ still set every number:
 - ``linear-tangential``  LAMMPS: Mindlin's tangential spring, which stiffens with the contact
                        radius, swapped for a linear one of Mindlin's stiffness at an overlap
                        of 1 % of R*
+- ``G4``               the particles' model shear modulus × 4 (the timestep follows, T_R ∝
+                       1/√G): a stiffer tangential spring as well as a stiffer normal one
 - ``absolute``         LAMMPS: the study's own law between grains, the torque μ_r·F_n·R_i
                        against each grain's own spin (``--rolling own-spin``,
                        ``dem_orch.case.ROLLING_LAWS``), a case of its own rather than an edit
@@ -115,6 +117,9 @@ VARIANTS = {
     "twist": ("lammps", Lever("twist", "twisting marshall", deck=twisting)),
     "linear-tangential": ("lammps", Lever("linear-tangential", "linear tangential spring",
                                           deck=linear_tangential)),
+    "G4": ("any", Lever("G4", "model modulus × 4",
+                        case=lambda c: replace(c, fidelity=replace(
+                            c.fidelity, shear_modulus=4 * c.fidelity.shear_modulus)))),
     "absolute": ("lammps", Lever("absolute", "rolling against each grain's own spin (pp)",
                                  case=lambda c: replace(c, rolling="own-spin"))),
     "cdt": ("liggghts", Lever("cdt", "rolling_friction cdt", deck=cdt)),
