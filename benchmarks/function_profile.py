@@ -86,6 +86,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("decks", type=Path, nargs="+")
     args = ap.parse_args()
+    if shutil.which("perf") is None:
+        raise SystemExit("perf not found: install Debian's linux-perf (apt-get install "
+                         "linux-perf) to sample the engine")
     order = ("grain contacts", "maths library (cbrt, pow)", "wall contacts",
              "wall geometry (regions, meshes)", "neighbour lists", "integration, gravity")
     names = list(order) + ["the rest"]
