@@ -27,6 +27,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 from stage_profile import profile  # noqa: E402
 
+from dem_orch import physics as ph  # noqa: E402
 from dem_orch.case import Case  # noqa: E402
 from dem_orch.engines import detect  # noqa: E402
 from dem_orch.engines.base import Resume  # noqa: E402
@@ -81,22 +82,23 @@ def chute(style: str, r: float, density: float, e: float = 0.3):
     ν) at an overlap of 1 % of R* for two grains of radius r (m); the damping gives
     restitution e for that pair."""
     def change(text: str) -> str:
-        m = re.search(r"^pair_coeff\s+\* \* \S+ (\S+) \S+ (\S+).*$", text, flags=re.M)
-        young, nu = float(m.group(1)), float(m.group(2))
-        r_eff = r / 2
-        kn = 4 / 3 * young / (2 * (1 - nu * nu)) * math.sqrt(r_eff * 0.01 * r_eff)
-        m_eff = 4 / 3 * math.pi * r ** 3 * density / 2
-        ln_e = math.log(e)
-        gamma_n = 2 * math.sqrt(kn / m_eff) * -ln_e / math.sqrt(math.pi ** 2 + ln_e ** 2)
+        coeff = re.search(r"^pair_coeff\s+\* \* \S+ (\S+) \S+ (\S+).*$", text, flags=re.M)
+        e_eff = ph.effective_modulus(float(coeff.group(1)), float(coeff.group(2)))
+        r_eff = ph.effective_radius(r, r)
+        # Hertz's secant stiffness F/δ = (4/3)E*√(R*δ) at δ = 0.01 R*
+        kn = 4 / 3 * e_eff * math.sqrt(r_eff * 0.01 * r_eff)
+        m = ph.sphere_mass(r, density)
+        m_eff = ph.effective_mass(m, m)
+        gamma_n = 2 * math.sqrt(kn / m_eff) * abs(ph.tsuji_beta(e))
         kt, mu = 2 / 7 * kn, float(re.search(r"tangential mindlin \S+ \S+ (\S+)",
-                                             m.group(0)).group(1))
+                                             coeff.group(0)).group(1))
         if style == "granular":
             new = (f"pair_style      granular\npair_coeff      * * hooke {kn:g} {gamma_n:g} "
                    f"tangential linear_history {kt:g} 0.5 {mu:g} damping mass_velocity")
         else:
             new = (f"pair_style      gran/hooke/history {kn:g} {kt:g} {gamma_n:g} "
                    f"{0.5 * gamma_n:g} {mu:g} 1\npair_coeff      * *")
-        return text[:m.start()] + new + text[m.end():]
+        return text[:coeff.start()] + new + text[coeff.end():]
     return change
 
 

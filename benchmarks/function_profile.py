@@ -20,32 +20,35 @@ import argparse
 import re
 import shutil
 import subprocess
+import sys
 import tempfile
 from collections import Counter
 from pathlib import Path
 
-from dem_orch.engines import detect, template
+sys.path.insert(0, str(Path(__file__).parent))
+from stage_profile import profile  # noqa: E402
 
-# Checked in this order: the first role whose pattern a function's name matches takes it.
-# LIGGGHTS' contact-law terms (``ContactModels::``) serve its wall contacts too; they count
-# as grain contacts, its ``Walls::`` and mesh history as wall contacts.
+from dem_orch.engines import detect, template  # noqa: E402
+
+# In the order the table shows them, each with its rank in matching: the first role (by
+# rank) whose pattern a function's name matches takes it. LIGGGHTS' contact-law terms
+# (``ContactModels::``) serve its wall contacts too; they count as grain contacts, its
+# ``Walls::`` and mesh history as wall contacts.
 ROLES = (
-    ("maths library (cbrt, pow)", re.compile(r"^libm")),
-    ("wall contacts", re.compile(r"::FixWall\w*::|::Walls::|FixContactHistoryMesh")),
-    ("wall geometry (regions, meshes)",
+    ("grain contacts", 3, re.compile(r"::Pair\w*::|::PairStyles::|::ContactModels::")),
+    ("maths library (cbrt, pow)", 0, re.compile(r"^libm")),
+    ("wall contacts", 1, re.compile(r"::FixWall\w*::|::Walls::|FixContactHistoryMesh")),
+    ("wall geometry (regions, meshes)", 2,
      re.compile(r"::Reg\w*::|::Region::|::TriMesh::|MultiNodeMesh|FixNeighlistMesh|::FixMesh")),
-    ("grain contacts", re.compile(r"::Pair\w*::|::PairStyles::|::ContactModels::")),
-    ("neighbour lists",
+    ("neighbour lists", 4,
      re.compile(r"::N(Pair|Bin|Stencil)\w*::|::Neighbor::|NeighHistory|FixContactHistory")),
-    ("integration, gravity", re.compile(r"::FixNVE\w*::|::FixGravity::")),
+    ("integration, gravity", 5, re.compile(r"::FixNVE\w*::|::FixGravity::")),
 )
-LOOP = re.compile(r"^Loop time of ([\d.eE+-]+) on \d+ procs for (\d+) steps with (\d+) atoms",
-                  re.M)
 SAMPLE = re.compile(r"^\s*([\d.]+)%\s+(\S+)\s+\[[.k]\]\s+(.+?)\s*$")
 
 
 def role(dso: str, symbol: str) -> str:
-    for name, pattern in ROLES:
+    for name, _, pattern in sorted(ROLES, key=lambda r: r[1]):
         if pattern.search(symbol) or pattern.search(dso):
             return name
     return "the rest"
@@ -72,9 +75,9 @@ def sampled(deck_dir: Path) -> tuple[float, int, Counter]:
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         report = subprocess.run(["perf", "report", "-i", str(data), "--sort", "dso,symbol",
                                  "--stdio"], capture_output=True, text=True, check=True).stdout
-        loops = LOOP.findall((work / tpl.LOG).read_text(errors="replace"))
-    seconds = sum(float(t) for t, _, _ in loops)
-    particle_steps = sum(int(s) * int(n) for _, s, n in loops)
+        stages = profile(work / tpl.LOG).values()
+    seconds = sum(r["seconds"] for r in stages)
+    particle_steps = sum(r["particle_steps"] for r in stages)
     shares: Counter = Counter()
     for line in report.splitlines():
         if m := SAMPLE.match(line):
@@ -89,9 +92,7 @@ def main() -> None:
     if shutil.which("perf") is None:
         raise SystemExit("perf not found: install Debian's linux-perf (apt-get install "
                          "linux-perf) to sample the engine")
-    order = ("grain contacts", "maths library (cbrt, pow)", "wall contacts",
-             "wall geometry (regions, meshes)", "neighbour lists", "integration, gravity")
-    names = list(order) + ["the rest"]
+    names = [name for name, _, _ in ROLES] + ["the rest"]
     print("| deck | engine s | µs / particle-step | " + " | ".join(names) + " |")
     print("|---|---|---|" + "---|" * len(names))
     for d in args.decks:
