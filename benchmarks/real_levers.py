@@ -1,18 +1,18 @@
 """Each speed lever of a slump run on its own, then together, against the deck before them.
 
-A lever changes the case (MPI ranks, the timestep fraction, a scene parameter) or the
-rendered deck (neighbour-list settings), never the contact model. "base" is the deck before
-the levers (BEFORE), "preset" the preset as it stands; levers joined by "+" apply together,
-on "base". Every variant runs the same mix, seed and fidelity on the same engine, one after
-the other, in DIR/<lever>/; a variant whose result.json exists is read back instead of run
-again, so the script resumes after a kill (state the conditions: the machine's load decides
-the wall times). It prints per variant the engine's wall time, its ratio to the first
-variant's, the time per stage, slump, slump flow and the largest difference of the
-slump-flow curve from the first variant's, then each stage's split by part of a step (the
-engine's own timing, benchmarks/stage_profile.py).
+A lever changes the case (MPI ranks, the timestep fraction, a scene parameter, the sector
+modelled) or the rendered deck (neighbour-list settings), never the contact model. "base"
+is the deck before the levers (BEFORE), "preset" the preset as it stands; levers joined by
+"+" apply together, on "base". Every variant runs the same mix, seed and fidelity on the
+same engine, one after the other, in DIR/<lever>/; a variant whose result.json exists is
+read back instead of run again, so the script resumes after a kill (state the conditions:
+the machine's load decides the wall times). It prints per variant the engine's wall time,
+its ratio to the first variant's, the time per stage, slump, slump flow and the largest
+difference of the slump-flow curve from the first variant's, then each stage's split by
+part of a step (the engine's own timing, benchmarks/stage_profile.py).
 
     python benchmarks/real_levers.py --out DIR [--mix B1] [--fidelity real] [--np 2]
-        [--levers base,dt,skin,multi,insert,dt+insert,preset]
+        [--levers base,dt,skin,multi,insert,dt+insert,preset,preset+quarter]
 """
 
 from __future__ import annotations
@@ -102,6 +102,12 @@ def dt(fraction: float) -> Callable[[Case], Case]:
                                                             dt_fraction=fraction))
 
 
+def sector(degrees: float) -> Callable[[Case], Case]:
+    """The cone's sector of ``degrees`` between mirror planes (``Fidelity.sector``)."""
+    return lambda c: replace(c, fidelity=c.fidelity.replace(
+        name=f"{c.fidelity.name}+sector{degrees:g}", sector=degrees))
+
+
 def ranks(n: int) -> Callable[[Case], Case]:
     return lambda c: replace(c, processes=n)
 
@@ -135,6 +141,9 @@ LEVERS = {
                    deck=check_every(2.0)),
     "insert": Lever("insert", "fill placed at 0.40 solid fraction",
                     case=scene(insert_packing=0.40)),
+    "half": Lever("half", "half the cone, one mirror plane", case=sector(180.0)),
+    "quarter": Lever("quarter", "a quarter of the cone, two mirror planes",
+                     case=sector(90.0)),
 }
 
 

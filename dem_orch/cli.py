@@ -55,8 +55,13 @@ def _scene_name(scene: str) -> str:
 def _fidelity(preset: str, overrides: dict, scene: str | None = None):
     from .fidelity import load_preset
     fid = load_preset(preset, _scene_name(scene) if scene else None)
-    changes = {k: v for k, v in overrides.items() if v is not None}
-    return fid.replace(name=fid.name + ("+" if changes else ""), **changes) if changes else fid
+    # An override equal to the preset's value is no override: the same run, the same name.
+    changes = {k: v for k, v in overrides.items() if v is not None and v != getattr(fid, k)}
+    if not changes:
+        return fid
+    # The sector is named: a quarter and a whole of the same preset are different models.
+    tag = f"sector{changes['sector']:g}" if "sector" in changes else ""
+    return fid.replace(name=f"{fid.name}+{tag}", **changes)
 
 
 def _setting_value(raw: str):
@@ -181,6 +186,8 @@ _fidelity_options = [
     click.option("--shear-modulus", type=float, help="override: model shear modulus, Pa"),
     click.option("--dt-fraction", type=float, help="override: timestep / Rayleigh time"),
     click.option("--dump-interval", type=float, help="override: seconds between frames"),
+    click.option("--sector", type=click.Choice(["360", "180", "90"]), default=None,
+                 help="override: degrees of an axisymmetric scene modelled, the rest mirrored"),
     click.option("--engine", default="lammps", show_default=True, help="engine name"),
     click.option("--engine-path", default=None, help="engine executable (default: found on PATH)"),
     click.option("--mix-file", type=click.Path(path_type=Path), default=None,
@@ -246,8 +253,8 @@ def run_options(f):
     return f
 
 
-def _run(scene, mix, preset, size_scale, shear_modulus, dt_fraction, dump_interval, engine,
-         engine_path, mix_file, settings, out, seed, processes, force, vtk, fill_from,
+def _run(scene, mix, preset, size_scale, shear_modulus, dt_fraction, dump_interval, sector,
+         engine, engine_path, mix_file, settings, out, seed, processes, force, vtk, fill_from,
          model_path, rolling) -> None:
     """One case of any scene, run or reused, and its table."""
     from dataclasses import replace
@@ -257,7 +264,8 @@ def _run(scene, mix, preset, size_scale, shear_modulus, dt_fraction, dump_interv
     fill = _fill_mix(fill_from, mix_file)
     case = _case(mix, scene, preset, engine, engine_path, seed,
                  {"size_scale": size_scale, "shear_modulus": shear_modulus,
-                  "dt_fraction": dt_fraction, "dump_interval": dump_interval},
+                  "dt_fraction": dt_fraction, "dump_interval": dump_interval,
+                  "sector": None if sector is None else float(sector)},
                  mix_file, settings, _model(model_path, rolling))
     case = replace(case, processes=processes, fill_mix=fill, rolling=rolling)
     metrics = run_case(case, out, force=force, vtk=vtk)
@@ -314,14 +322,15 @@ def ubox(scene, **options):
 @fidelity_options
 @scene_option("slump")
 @click.option("--seed", type=int, default=1, hidden=True)
-def calibrate(mix, preset, size_scale, shear_modulus, dt_fraction, dump_interval, engine,
-              engine_path, scene, mix_file, settings, seed):
+def calibrate(mix, preset, size_scale, shear_modulus, dt_fraction, dump_interval, sector,
+              engine, engine_path, scene, mix_file, settings, seed):
     """Calibrate restitution → damping input by two-body runs and print the result."""
     from .engines.base import COLLISION_PHASES
     from .run import calibrate_case
     case = _case(mix, scene, preset, engine, engine_path, seed,
                  {"size_scale": size_scale, "shear_modulus": shear_modulus,
-                  "dt_fraction": dt_fraction, "dump_interval": dump_interval},
+                  "dt_fraction": dt_fraction, "dump_interval": dump_interval,
+                  "sector": None if sector is None else float(sector)},
                  mix_file, settings)
     result = calibrate_case(case)
     click.echo(f"{case.profile.describe()}, mix {mix}, fidelity {case.fidelity.name}")

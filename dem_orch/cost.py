@@ -8,6 +8,7 @@ per particle-step. A prediction (:func:`predict`) starts from the measured run n
 size scale and scales it with the fidelity:
 
 - grains ∝ s⁻³ at size scale s: a scene fills a given solid volume, whatever the grains;
+  and ∝ the sector modelled (a quarter between mirror planes holds a quarter of them);
 - the timestep ∝ s·f·√(1/G), f the fraction of the Rayleigh time T_R = πR√(ρ/G)/(0.1631ν +
   0.8766) of the smallest sphere (R ∝ s) and G the model shear modulus;
 - a stage's simulated length: stages that end on a rule (at rest, drained) last as long as
@@ -26,8 +27,8 @@ What this leaves out, and what the check against measured runs (``dem-run cost -
 measures: the cost per particle-step moves with the share of grains at a wall (larger at
 coarse sizes), with the neighbour lists' skin, and with the machine's speed on the day.
 
-The measured runs are kept in ``cases/costs.json``, one per scene, engine build and size
-scale, each with its run's name, written by ``dem-run cost --record RUN_DIR...``.
+The measured runs are kept in ``cases/costs.json``, one per scene, engine build, size scale
+and sector, each with its run's name, written by ``dem-run cost --record RUN_DIR...``.
 """
 
 from __future__ import annotations
@@ -50,7 +51,8 @@ COSTS = CASES / "costs.json"
 class RunCost:
     """One measured run: its scene, engine build and fidelity numbers; grains placed and at
     the first stage after the strike-off; the timestep (s); per stage, simulated length (s)
-    and particle-steps; the engine's wall time (s) on ``processes`` MPI ranks."""
+    and particle-steps; the engine's wall time (s) on ``processes`` MPI ranks; the sector
+    modelled (degrees)."""
 
     run: str
     scene: str
@@ -64,6 +66,7 @@ class RunCost:
     stages: dict[str, dict[str, float]] = field(default_factory=dict)
     engine_time: float = 0.0
     processes: int = 1
+    sector: float = 360.0
 
     @property
     def particle_steps(self) -> float:
@@ -140,7 +143,8 @@ def measure(run_dir: Path) -> RunCost:
                        grains_placed=int(metrics["particles_placed"]),
                        grains=int(metrics["particles"]), stages=per_stage,
                        engine_time=float(metrics["engine_time"]),
-                       processes=int(state.get("processes", 1)))
+                       processes=int(state.get("processes", 1)),
+                       sector=float(fid.get("sector", 360.0)))
     except FileNotFoundError as exc:
         raise InputError(f"{run_dir}: no engine log {Path(exc.filename).name}; {need}") from None
     except (KeyError, TypeError, ValueError) as exc:
@@ -185,8 +189,11 @@ def predict(refs: RunCost | list[RunCost], fidelity: Fidelity) -> Prediction:
         raise InputError("cost: no measured run to predict from; record one with dem-run "
                          "cost --record")
     s = fidelity.size_scale
+    # Runs of the same sector where there are any: a sector's stages may end at other times
+    # (its rest rule averages over fewer grains) and its steps cost more a grain (its walls).
+    refs = [r for r in refs if r.sector == fidelity.sector] or refs
     ref = min(refs, key=lambda r: _distance(r.size_scale, s))
-    grains = (ref.size_scale / s) ** 3
+    grains = (ref.size_scale / s) ** 3 * fidelity.sector / ref.sector
     dt = (ref.dt * s / ref.size_scale * fidelity.dt_fraction / ref.dt_fraction
           * math.sqrt(ref.shear_modulus / fidelity.shear_modulus))
     times, steps, scales = {}, 0.0, set()
@@ -219,11 +226,15 @@ def load(path: Path | None = None) -> list[RunCost]:
 
 def record(runs: list[RunCost], path: Path | None = None) -> list[RunCost]:
     """Add ``runs`` to the file at ``path`` (default ``cases/costs.json``), each replacing a
-    kept run of its scene, engine build and size scale; returns what the file now holds."""
+    kept run of its scene, engine build, size scale and sector; returns what the file now
+    holds."""
     path = Path(path or COSTS)
-    new = {(r.scene, r.engine, r.size_scale) for r in runs}
-    kept = [r for r in load(path) if (r.scene, r.engine, r.size_scale) not in new] + list(runs)
-    kept.sort(key=lambda r: (r.scene, r.engine, -r.size_scale))
+
+    def key(r):
+        return r.scene, r.engine, r.size_scale, r.sector
+    new = {key(r) for r in runs}
+    kept = [r for r in load(path) if key(r) not in new] + list(runs)
+    kept.sort(key=lambda r: (r.scene, r.engine, -r.size_scale, -r.sector))
     text = json.dumps({"runs": [asdict(r) for r in kept]}, indent=1) + "\n"
     tmp = path.with_suffix(".tmp")
     tmp.write_text(text)

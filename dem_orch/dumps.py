@@ -47,6 +47,20 @@ class Frame:
     def to_frame(self) -> pd.DataFrame:
         return pd.DataFrame(self.columns)
 
+    def unfolded(self, mirrors: tuple[str, ...]) -> "Frame":
+        """The whole of which this frame is a sector: its grains and their images across the
+        planes through the origin normal to each axis of ``mirrors`` ("x", "y"), each plane
+        doubling the grains. A mirrored axis' position and velocity change sign; every
+        other column is copied. Itself when there is no mirror."""
+        columns, box = self.columns, self.box.copy()
+        for axis in mirrors:
+            image = {k: -v if k in (axis, f"v{axis}") else v for k, v in columns.items()}
+            columns = {k: np.concatenate([v, image[k]]) for k, v in columns.items()}
+            k = "xyz".index(axis)
+            reach = float(np.abs(box[k]).max())
+            box[k] = (-reach, reach)
+        return Frame(self.step, box, columns, self.time) if mirrors else self
+
     def to_dump(self) -> str:
         """This frame as LAMMPS ``dump custom`` text (fixed boundaries, 7 digits; the time,
         when known, with every digit, as ``repr`` writes it)."""

@@ -9,6 +9,7 @@ from pathlib import Path
 from .errors import InputError
 from .mixes import _check, _in_file, _key, _number, _path, _read_toml, _shown, _table
 from .paths import CASES
+from .shapes import SECTOR_MIRRORS
 
 #: Wall element size, m. By the chord bound h²/(24 r²) it keeps the faceted area within 1 % on
 #: any wall of radius 20 mm or more: the 30 mm top of the half-size test cone and up.
@@ -31,6 +32,9 @@ class Fidelity:
     dump_interval  simulated seconds between frames written for the metrics
     mesh_size      element size of the wall meshes, m (see dem_orch.meshes for its relation
                    to the area error of a curved wall)
+    sector         degrees of an axisymmetric scene modelled: 360 the whole, 180 or 90 a
+                   half or a quarter between mirror planes (grains fall as sector / 360);
+                   scenes without that symmetry refuse anything but 360
     """
 
     name: str
@@ -39,6 +43,7 @@ class Fidelity:
     dt_fraction: float
     dump_interval: float
     mesh_size: float = DEFAULT_MESH_SIZE
+    sector: float = 360.0
 
     def __post_init__(self) -> None:
         if not (isinstance(self.name, str) and FIDELITY_NAME.fullmatch(self.name)):
@@ -58,12 +63,23 @@ class Fidelity:
         # 1 mm, already slower to mesh and to contact-search than the run it serves. Above
         # 0.1 m a wall is a handful of facets and fails the area check of dem_orch.meshes.
         check("mesh_size", lambda v: 1e-3 <= v <= 0.1, "1e-3 <= mesh_size <= 0.1 m")
+        check("sector", lambda v: float(v) in SECTOR_MIRRORS,
+              " or ".join(f"{k:g}" for k in SECTOR_MIRRORS) + " degrees")
 
     def replace(self, **changes) -> "Fidelity":
         return Fidelity(**(asdict(self) | changes))
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+    @property
+    def mirrors(self) -> tuple[str, ...]:
+        """The axes normal to the mirror planes that cut the modelled sector."""
+        return SECTOR_MIRRORS[float(self.sector)]
+
+
+#: knobs a preset may leave out, at the Fidelity default
+OPTIONAL = {f.name: f.default for f in fields(Fidelity) if f.name == "sector"}
 
 
 def _preset_tables(path: Path | None) -> tuple[Path, dict[str, dict], dict[str, dict]]:
@@ -80,7 +96,8 @@ def _preset_tables(path: Path | None) -> tuple[Path, dict[str, dict], dict[str, 
                          f"{', '.join(numbers)}")
     for name, values in presets.items():
         _preset_name(path, name)
-        _table_with_note(path, f"[preset.{name}]", values, numbers, numbers)
+        _table_with_note(path, f"[preset.{name}]", values, numbers,
+                         [k for k in numbers if k not in OPTIONAL])
     scenes = data.get("scene", {})
     _table(path, "[scene]", scenes, scenes.keys() if isinstance(scenes, dict) else ())
     for scene, table in scenes.items():
@@ -89,7 +106,7 @@ def _preset_tables(path: Path | None) -> tuple[Path, dict[str, dict], dict[str, 
             where = f"[scene.{scene}.{name}]"
             _table_with_note(path, where, values, numbers)
             # Checked whichever scene is asked for: a bad override fails every load alike.
-            merged = presets[name] | values
+            merged = OPTIONAL | presets[name] | values
             _in_file(path, Fidelity, name=name,
                      **{k: _number(path, f"{where} {k}" if k in values else
                                    f"[preset.{name}] {k}", merged[k]) for k in numbers})
@@ -114,7 +131,7 @@ def _table_with_note(path: Path, where: str, values, numbers, required=()) -> No
 def _merged(presets: dict, scenes: dict, scene: str | None) -> dict[str, dict]:
     """Each preset's table with ``scene``'s overrides over it (its note too, if it has one)."""
     own = scenes.get(scene, {}) if scene else {}
-    return {name: values | own.get(name, {}) for name, values in presets.items()}
+    return {name: OPTIONAL | values | own.get(name, {}) for name, values in presets.items()}
 
 
 def load_presets(path: Path | None = None, scene: str | None = None) -> dict[str, Fidelity]:

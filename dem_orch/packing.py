@@ -27,9 +27,11 @@ from .paths import user_cache
 @dataclass(frozen=True)
 class Column:
     """An axisymmetric container about the z axis: stacked sections (z0, z1, r0, r1) whose
-    radius varies linearly from r0 at z0 to r1 at z1. Lengths m."""
+    radius varies linearly from r0 at z0 to r1 at z1, cut by mirror planes through the axis
+    normal to each of ``mirrors`` (grains on their positive side). Lengths m."""
 
     sections: tuple[tuple[float, float, float, float], ...]
+    mirrors: tuple[str, ...] = ()
 
     @property
     def z_top(self) -> float:
@@ -59,12 +61,13 @@ class Column:
     def bounds(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """Lowest and highest corner (m) of the space candidates are drawn from."""
         r = self.r_max
-        return (-r, -r, self.sections[0][0]), (r, r, self.z_top)
+        lo = tuple(0.0 if axis in self.mirrors else -r for axis in "xy")
+        return (*lo, self.sections[0][0]), (r, r, self.z_top)
 
     def candidates(self, rng: np.random.Generator, r: float, clearance: float,
                    batch: int) -> np.ndarray:
         """Up to ``batch`` random centres (k×3, m) where a grain of radius ``r`` (m) keeps
-        ``clearance``·r from the wall, the bottom and the top."""
+        ``clearance``·r from the wall, the bottom, the top and the mirror planes."""
         z_lo = self.sections[0][0]
         z = rng.uniform(z_lo + r * (1 + clearance), self.z_top - r, batch)
         room = (self.radius_at(z) * 1.0) - r * (1 + clearance) / self.slope_cos(z)
@@ -74,7 +77,15 @@ class Column:
         z, room = z[ok], room[ok]
         rho = room * np.sqrt(rng.uniform(0, 1, len(z)))
         phi = rng.uniform(0, 2 * math.pi, len(z))
-        return np.column_stack([rho * np.cos(phi), rho * np.sin(phi), z])
+        xyz = np.column_stack([rho * np.cos(phi), rho * np.sin(phi), z])
+        # Folded across the mirror planes, the draw stays uniform over the sector.
+        gap = r * (1 + clearance)
+        keep = np.ones(len(xyz), bool)
+        for axis in self.mirrors:
+            k = "xy".index(axis)
+            xyz[:, k] = np.abs(xyz[:, k])
+            keep &= xyz[:, k] >= gap
+        return xyz[keep]
 
 
 @dataclass(frozen=True)

@@ -230,6 +230,39 @@ def rolling_damping_input(k_roll: float, m_eff: float, restitution: float) -> fl
     return 2 * abs(tsuji_beta(restitution)) * math.sqrt(m_eff * k_roll)
 
 
+# --- mirror planes ----------------------------------------------------------------------
+#
+# A sector of an axisymmetric heap stands for the whole when each grain near a cut plane meets
+# what it would meet in the whole: its own mirror image. The image sits across the plane at
+# twice the grain's distance, moves as its reflection and spins as the reflection of a
+# pseudovector. So the pair's overlap is twice the grain's overlap δ with the plane, R* = R/2,
+# m* = m/2; its normal relative speed is twice the grain's, its sliding speed is zero (the
+# image's surface moves as the grain's at the contact point), its relative rolling speed is
+# the grain's own R·ω × n, and it has no relative twist. A wall fix sees R* = R, m* = m and
+# the grain's δ, so it reproduces that pair with the inputs below.
+
+def mirror_modulus(e_eff_pair: float) -> float:
+    """E* (Pa) of the plane contact: Hertz's (4/3)E*√R* δ^(3/2) of the grain–image pair at
+    overlap 2δ and R* = R/2 is (4/3)(2E*)√R δ^(3/2)."""
+    return 2.0 * e_eff_pair
+
+
+def mirror_surface_energy(gamma_pair: float) -> float:
+    """Surface energy (J/m²) of the plane contact: the pair's pull-off force is ∝ γ·R/2, the
+    plane's ∝ γ·R. Under JKR the contact radius and the overlap then follow too (a³ ∝ R*/E*,
+    δ = a²/R* − √(c·γ·a/E*) halve with the grain's δ)."""
+    return 0.5 * gamma_pair
+
+
+def mirror_rolling_inputs(mu_roll_pair: float, k_roll_pair: float,
+                          gamma_roll_pair: float) -> tuple[float, float, float]:
+    """(μ_roll, k_roll N/m, γ_roll N·s/m) of the plane contact. LAMMPS' rolling torque, its
+    spring, its dashpot and its cap μ_roll·F_n, is R* times a force on the rolling
+    displacement, which is the same for the pair and the plane (R·ω × n); R* = R/2 for the
+    pair and R for the plane, so every input halves."""
+    return 0.5 * mu_roll_pair, 0.5 * k_roll_pair, 0.5 * gamma_roll_pair
+
+
 def timestep(fraction: float, r_min: float, density: float, shear_modulus: float,
              poisson: float) -> float:
     """Timestep (s) as a fraction of the Rayleigh time of the smallest sphere."""

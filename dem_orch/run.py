@@ -479,7 +479,8 @@ def write_pictures(case: Case, directory: Path, vtk: bool = False,
     stages = read_stages(directory)
     step0 = stages[plan.t0_stage]["start"]
     frames = load_frames(case, directory)
-    walls = plan.walls_at(plan.t0_stage)
+    # A mirror plane is no apparatus: it is neither drawn nor meshed.
+    walls = tuple(w for w in plan.walls_at(plan.t0_stage) if w.shape.kind != "mirror")
     # Removed as t = 0 begins (a gate): drawn where they stood, shown in the first frame.
     gone = plan.removed_at_start(plan.t0_stage)
     # Drawn under a temporary name and renamed: a picture cut off by a full disk or a kill

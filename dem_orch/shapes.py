@@ -131,6 +131,23 @@ class Plane:
     hi: float | None = None
 
 
+#: the mirror planes that cut a sector (degrees) out of a scene symmetric about the z axis:
+#: the planes through the axis normal to each named axis, the grains on their positive side.
+#: Only planes normal to x and y: the engines' flat walls stand along the box's axes.
+SECTOR_MIRRORS = {360.0: (), 180.0: ("y",), 90.0: ("x", "y")}
+
+
+@dataclass(frozen=True)
+class Mirror:
+    """The plane ``axis`` = 0 (m) standing for the grains' mirror images beyond it: not
+    steel, but the modelled part's own grains reflected (``dem_orch.physics``, mirror
+    planes). Grains are on its positive side. Never drawn or meshed."""
+
+    axis: str
+
+    kind = "mirror"
+
+
 @dataclass(frozen=True)
 class Slab:
     """A convex steel solid that grains stay outside of: the box ``lo``–``hi`` (m) whose

@@ -20,11 +20,18 @@ LOG = "log.lammps"
 #: number format of the dumped columns: 7 significant digits resolve a micrometre on a
 #: metre-sized plate
 DUMP_FORMAT = "%.7g"
+#: the busiest rank's grains over the mean above which a sector run's cut moves; the whole
+#: cone, cut at its axis, runs with its ranks' Pair times 1.5–1.7 % apart
+BALANCE_THRESHOLD = 1.05
+#: cut adjustments per rebalance: each bisects the cut's range, so ten place it within
+#: 1/1024 of the box, finer than a grain at every scale
+BALANCE_ITERATIONS = 10
 
 
 @dataclass(frozen=True)
 class Contact:
-    """Engine inputs of one contact pair (pp: particle–particle, pw: particle–wall), SI."""
+    """Engine inputs of one contact pair (pp: particle–particle, pw: particle–wall, pm:
+    particle–mirror plane), SI."""
 
     cohesion: str       # "jkr" or "dmt"
     E: float            # Young's modulus to type, Pa
@@ -79,7 +86,25 @@ def contacts(mix: Mix, glass: Material, steel: Material, fidelity: Fidelity,
             k_roll=k_roll,
             gamma_roll=ph.rolling_damping_input(k_roll, m_eff, e_mix) if k_roll else 0.0,
             e_eff=e_eff, restitution=e_mix)
+    out["pm"] = mirror_contact(out["pp"], mix, glass, cap.wall_modulus, cap.wall_cohesion)
     return out
+
+
+def mirror_contact(pp: Contact, mix: Mix, glass: Material, wall_modulus: str,
+                   law: str) -> Contact:
+    """The contact of a grain with a mirror plane (pm): its grain–grain contact ``pp`` with
+    its own image, as a wall fix expresses it (``dem_orch.physics``, mirror planes). The
+    damping input is the pair's: every damping model's force on the grain comes out the same
+    at twice the overlap rate and half the mass. No sliding friction: the image's surface
+    slides with the grain's. The cohesion law is the walls' (``law``), at the pair's
+    pull-off force."""
+    e_eff = ph.mirror_modulus(pp.e_eff)
+    mu_roll, k_roll, gamma_roll = ph.mirror_rolling_inputs(pp.mu_roll, pp.k_roll,
+                                                           pp.gamma_roll)
+    return replace(pp, cohesion=law, E=ph.wall_modulus_input(e_eff, glass.poisson, wall_modulus),
+                   gamma=ph.mirror_surface_energy(ph.engine_surface_energy(mix.gamma, law)),
+                   mu_s=0.0, mu_roll=mu_roll, k_roll=k_roll, gamma_roll=gamma_roll,
+                   e_eff=e_eff)
 
 
 def render_collision(kind: str, contact: Contact, radius: float, density: float,
@@ -118,7 +143,7 @@ class LammpsTemplate(EngineTemplate):
     ROLLING_LAWS = frozenset({"relative", "own-spin"})
     alternative = "liggghts"
     SHAPES = frozenset({"plate", "frustum", "bars", "vfunnel", "tube", "gate", "panel",
-                        "ubox"})
+                        "ubox", "mirror"})
     # Regions move with `move`; the plate is a wall fix's plane, which stands.
     MOVING_SHAPES = frozenset({"frustum", "bars", "panel"})
 
@@ -147,6 +172,10 @@ class LammpsTemplate(EngineTemplate):
             pp = replace(pp, mu_roll=0.0, k_roll=0.0, gamma_roll=0.0)
             own_spin = {"mu_r": model.case.mix.mu_r_pp, "inertia": ph.SPHERE_INERTIA}
         ctx = deck_context(plan, model, pp, pair["pw"], resume)
+        ctx["pm"] = pair["pm"]
+        ctx["num"]["balance"] = ({"every": model.check_every,
+                                  "threshold": BALANCE_THRESHOLD,
+                                  "iterations": BALANCE_ITERATIONS} if plan.mirrors else None)
         ctx["own_spin"] = own_spin
         ctx["num"]["pair_cutoff"] = ph.pair_cutoff(model.psd.d_max, pair["pp"].gamma,
                                                   pair["pp"].e_eff)

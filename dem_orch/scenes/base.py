@@ -178,6 +178,11 @@ class Plan:
         return tuple(w for w in self.walls if w.motion and w.motion.stage == stage)
 
     @property
+    def mirrors(self) -> tuple[str, ...]:
+        """The axes normal to the plan's mirror planes (``shapes.Mirror``), in wall order."""
+        return tuple(w.shape.axis for w in self.walls if w.shape.kind == "mirror")
+
+    @property
     def dumped_stages(self) -> tuple[str, ...]:
         return tuple(s.name for s in self.stages[self.index(self.t0_stage):])
 
@@ -264,6 +269,10 @@ class Scene(ABC):
     name: str
     metrics: ClassVar[tuple[MetricSpec, ...]]
     curve: ClassVar[CurveSpec]
+    #: the sectors (degrees, ``Fidelity.sector``) the scene can be modelled in: a part cut by
+    #: mirror planes stands for the whole only where the apparatus and the fill are symmetric
+    #: about them
+    sectors: ClassVar[tuple[float, ...]] = (360.0,)
 
     @abstractmethod
     def walls(self, psd) -> tuple[Wall, ...]:

@@ -16,7 +16,7 @@ from ..errors import InputError
 from ..metrics import first_crossing, main_body, slump_flow
 from ..mixes import SizeDistribution
 from ..packing import Column, place
-from ..shapes import Frustum, Plate
+from ..shapes import SECTOR_MIRRORS, Frustum, Mirror, Plate
 from .base import (CurveSpec, End, FrameAnalysis, MetricSpec, Motion, Plan, Scene, Stage, StrikeOff,
                    Wall, out_of_range, register, require_fill, require_positive)
 
@@ -65,6 +65,7 @@ class SlumpScene(Scene):
 
     kind: ClassVar[str] = "slump"
     script: ClassVar[str] = "slump"
+    sectors: ClassVar[tuple[float, ...]] = tuple(SECTOR_MIRRORS)
     metrics: ClassVar[tuple[MetricSpec, ...]] = (
         MetricSpec("slump", "slump", "mm", 1e3, experiment="slump"),
         MetricSpec("slump_flow", "slump flow", "mm", 1e3, experiment="slump_flow"),
@@ -112,9 +113,12 @@ class SlumpScene(Scene):
     def lift_duration(self) -> float:
         return self.lift_height / self.lift_speed
 
-    def filling_column(self, psd: SizeDistribution) -> tuple[Column, float]:
+    def filling_column(self, psd: SizeDistribution,
+                       mirrors: tuple[str, ...] = ()) -> tuple[Column, float]:
         """The container grains are placed in before they settle (cone, funnel and, if the
-        funnel is too small, a collar above it) and the solid volume (m³) to place."""
+        funnel is too small, a collar above it) and the solid volume (m³) to place, in the
+        sector the mirror planes normal to ``mirrors`` cut (each halves the volume; the
+        collar is the whole test's)."""
         solid = self.cone_volume * self.settled_packing * self.overfill
         funnel_top = self.cone_height + self.funnel_height
         funnel = frustum_volume(self.r_top, self.r_funnel, self.funnel_height)
@@ -124,7 +128,7 @@ class SlumpScene(Scene):
         sections = ((0.0, self.cone_height, self.r_bottom, self.r_top),
                     (self.cone_height, funnel_top, self.r_top, self.r_funnel),
                     (funnel_top, funnel_top + collar, self.r_funnel, self.r_funnel))
-        return Column(sections), solid
+        return Column(sections, tuple(mirrors)), solid * 0.5 ** len(mirrors)
 
     # --- the seam ---
     @property
@@ -160,20 +164,25 @@ class SlumpScene(Scene):
                 Stage("lift", End("rest", self.rest_max_time, self.rest_min_time,
                                   self.rest_speed, "[rest] max_time")))
 
-    def box(self, column_top: float, d_max: float) -> tuple[tuple, tuple]:
+    def box(self, column_top: float, d_max: float,
+            mirrors: tuple[str, ...] = ()) -> tuple[tuple, tuple]:
         """Lowest and highest corner (m) of the domain: the plate and the cone lifted by
         lift_height, with one largest grain of room, so no wall ever leaves the box and
-        grains that fall off the plate leave it and are counted lost."""
+        grains that fall off the plate leave it and are counted lost; behind a mirror plane
+        only that grain of room (the box's middle is where the engine cuts it between
+        ranks, and the grains are on the near side)."""
         reach = self.plate_size / 2 + d_max
         z_hi = max(column_top, self.cone_height + self.lift_height) + d_max
-        return (-reach, -reach, -d_max), (reach, reach, z_hi)
+        lo = tuple(-d_max if axis in mirrors else -reach for axis in "xy")
+        return (*lo, -d_max), (reach, reach, z_hi)
 
     def plan(self, model) -> Plan:
-        psd = model.psd
-        column, solid = self.filling_column(psd)
-        return Plan(box=self.box(column.z_top, psd.d_max),
+        psd, mirrors = model.psd, model.case.fidelity.mirrors
+        column, solid = self.filling_column(psd, mirrors)
+        walls = self.walls(psd) + tuple(Wall(f"mirror_{a}", Mirror(a)) for a in mirrors)
+        return Plan(box=self.box(column.z_top, psd.d_max, mirrors),
                     packing=place(column, psd, solid, model.case.seed),
-                    walls=self.walls(psd), stages=self.stages(), t0_stage="lift",
+                    walls=walls, stages=self.stages(), t0_stage="lift",
                     dump_columns=DUMP_COLUMNS, lost_limit=LOST_FRACTION_LIMIT,
                     script=self.script)
 
@@ -189,7 +198,7 @@ class SlumpScene(Scene):
                              axis_radius=self.axis_radius,
                              rising_speed=self.upward_speed * self.lift_speed,
                              directions=self.spread_directions,
-                             fill_tolerance=model.psd.d_max)
+                             fill_tolerance=model.psd.d_max, mirrors=plan.mirrors)
 
     def caveats(self, results: dict) -> list[str]:
         """A cone not full when the lift started: the fill arched over the cone's top (its
@@ -230,6 +239,8 @@ class SlumpAnalysis(FrameAnalysis):
     spread_level   t500's spread diameter (0.5 m by EN 12350-8)
     fill_tolerance how far the heap's top may stand below the cone's at the lift (m; a
                    largest grain): lower, the fill arched and ``fill_complete`` is False
+    mirrors        the axes normal to the mirror planes of a sector run: each frame is
+                   unfolded across them into the whole heap before it is measured
     """
 
     cone_height: float
@@ -239,6 +250,7 @@ class SlumpAnalysis(FrameAnalysis):
     directions: int = 180
     fill_tolerance: float = math.inf
     spread_level: float = SPREAD_LEVEL
+    mirrors: tuple[str, ...] = ()
 
     def grounded(self, frame) -> np.ndarray:
         """Grains of the heap: the main body, without those riding up on the cone."""
@@ -246,14 +258,17 @@ class SlumpAnalysis(FrameAnalysis):
         return body & (frame["vz"] < self.rising_speed)
 
     def per_frame(self, t: float, frame) -> dict:
+        frame = frame.unfolded(self.mirrors)
         pos, r = frame.positions, frame["radius"]
         grounded = self.grounded(frame)
         on_axis = grounded & (np.hypot(pos[:, 0], pos[:, 1]) < self.axis_radius)
         top = float((pos[on_axis, 2] + r[on_axis]).max()) if on_axis.any() else float("nan")
         return {"t": t, "slump_flow": slump_flow(pos[grounded, :2], r[grounded],
                                                  self.directions),
-                "slump": self.cone_height - top, "top": top, "grains": len(r),
-                "body_grains": int(grounded.sum())}
+                "slump": self.cone_height - top, "top": top,
+                # counted in the modelled sector: every grain has one image per other part
+                "grains": len(r) >> len(self.mirrors),
+                "body_grains": int(grounded.sum()) >> len(self.mirrors)}
 
     def conclude(self, curve: pd.DataFrame, frames=()) -> dict:
         last = curve.iloc[-1]

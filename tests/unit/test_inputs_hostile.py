@@ -389,7 +389,7 @@ TOML_CASES = [
      ["the top level has unknown section engine; allowed: preset"]),
     ("fidelity", _toml("fidelity", "mesh_size = 0.01", "mesh_size = 0.01\nthreads = 2"),
      ["[preset.test] has unknown key threads; allowed: size_scale, shear_modulus, "
-      "dt_fraction, dump_interval, mesh_size, note"]),
+      "dt_fraction, dump_interval, mesh_size, sector, note"]),
     ("fidelity", _toml("fidelity", "mesh_size = 0.01\n", ""), ["[preset.test] is missing "
                                                              "mesh_size"]),
     ("fidelity", _toml("fidelity", "size_scale = 2.0", 'size_scale = "2"'),

@@ -1,0 +1,51 @@
+"""The mirror plane of a sector run, on every LAMMPS build found: a grain meets the plane as
+it would meet its own image in the whole heap. Head-on, the grain at v against the plane and
+two grains at ±v against each other rebound alike; pulled off, the plane holds the grain with
+the grain pair's pull-off force."""
+
+from dataclasses import replace
+
+import pytest
+
+from dem_orch import physics as ph
+from dem_orch.calibration import measure_pulloff, measure_restitution
+from dem_orch.run import calibrate_case, calibration_conditions
+
+pytestmark = pytest.mark.engine
+
+
+def _pair_and_plane(profile, make_case, gamma):
+    b1 = make_case(profile, preset="default")
+    # B1's calibrated grain-pair damping, whatever the surface energy: one input for both.
+    damping = calibrate_case(b1)["pp"]["input"]
+    case = replace(b1, mix=b1.mix.replace(gamma=gamma))
+    model = case.resolve()
+    c = case.template.contacts(model, {"pp": damping, "pw": damping})
+    return case, model, c["pp"], c["pm"]
+
+
+@pytest.mark.parametrize("cohesive", [False, True], ids=["no cohesion", "cohesion"])
+def test_the_grain_rebounds_from_the_plane_as_from_its_image(lammps_profile, make_case,
+                                                             cohesive):
+    if cohesive and lammps_profile.capabilities.wall_cohesion != "jkr":
+        pytest.skip(f"{lammps_profile.describe()}: DMT walls, another cohesion law than the "
+                    "grain pair's JKR")
+    case, model, pp, pm = _pair_and_plane(lammps_profile, make_case,
+                                          case_gamma := (0.185 if cohesive else 0.0))
+    assert pm.gamma > 0 if case_gamma else pm.gamma == 0
+    cond = calibration_conditions(case, model)
+    pair = measure_restitution(lammps_profile, "pp", pp, cond)
+    # The pair closes at the relative speed, the grain on the plane at half of it.
+    plane = measure_restitution(lammps_profile, "pw", pm, replace(cond, speed=cond.speed / 2))
+    assert 0.05 < pair < 0.6
+    assert plane == pytest.approx(pair, abs=2e-3)
+
+
+def test_the_plane_pulls_off_with_the_pair_force(lammps_profile, make_case):
+    case, model, pp, pm = _pair_and_plane(lammps_profile, make_case, 0.185)
+    radius = model.psd.d_mean_volume / 2
+    t_r = ph.rayleigh_time(radius, case.glass.density, case.fidelity.shear_modulus,
+                           case.glass.poisson)
+    expected = ph.pulloff_force(case.mix.gamma, ph.effective_radius(radius, radius), "study")
+    force = measure_pulloff(lammps_profile, "pw", pm, radius, case.glass.density, t_r)
+    assert force == pytest.approx(expected, rel=0.05)
