@@ -95,9 +95,9 @@ class Case:
 
     def resolve(self) -> Model:
         if float(self.fidelity.sector) not in self.scene.sectors:
-            raise InputError(f"scene {self.scene.name} is not symmetric about its axis, so "
-                             f"it cannot be modelled as a {self.fidelity.sector:g}° sector; "
-                             "use --sector 360")
+            raise InputError(f"scene {self.scene.name} cannot be modelled as a "
+                             f"{self.fidelity.sector:g}° sector: no mirror plane through its "
+                             "axis leaves its walls unchanged; use --sector 360")
         psd = self.psd.scaled(self.fidelity.size_scale)
         f, g = self.fidelity, self.glass
         r_min = psd.d_min / 2

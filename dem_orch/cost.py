@@ -190,7 +190,7 @@ def predict(refs: RunCost | list[RunCost], fidelity: Fidelity) -> Prediction:
                          "cost --record")
     s = fidelity.size_scale
     # Runs of the same sector where there are any: a sector's stages may end at other times
-    # (its rest rule averages over fewer grains) and its steps cost more a grain (its walls).
+    # (its rest rule averages over fewer grains).
     refs = [r for r in refs if r.sector == fidelity.sector] or refs
     ref = min(refs, key=lambda r: _distance(r.size_scale, s))
     grains = (ref.size_scale / s) ** 3 * fidelity.sector / ref.sector

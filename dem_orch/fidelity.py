@@ -79,7 +79,7 @@ class Fidelity:
 
 
 #: knobs a preset may leave out, at the Fidelity default
-OPTIONAL = {f.name: f.default for f in fields(Fidelity) if f.name == "sector"}
+OPTIONAL = {"sector": Fidelity.sector}
 
 
 def _preset_tables(path: Path | None) -> tuple[Path, dict[str, dict], dict[str, dict]]:

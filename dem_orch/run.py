@@ -404,8 +404,9 @@ def _execute(case: Case, directory: Path, resume: bool = True, progress: bool = 
     frames = load_frames(case, directory, log)
     _check_frames(frames, stages, plan, model.dump_every, directory / "frames.dump")
     _check_stable(frames, plan, directory / log)
-    overlap = stability.check_overlaps(frames, case.fidelity.shear_modulus,
-                                       case.fidelity.dt_fraction)
+    # A sector's grains also overlap their images across its planes, as in the whole heap.
+    overlap = stability.check_overlaps([f.unfolded(plan.mirrors) for f in frames],
+                                       case.fidelity.shear_modulus, case.fidelity.dt_fraction)
     clear_restarts(directory, tpl)
     dt = model.dt
     step0 = stages[plan.t0_stage]["start"]

@@ -169,8 +169,8 @@ class SlumpScene(Scene):
         """Lowest and highest corner (m) of the domain: the plate and the cone lifted by
         lift_height, with one largest grain of room, so no wall ever leaves the box and
         grains that fall off the plate leave it and are counted lost; behind a mirror plane
-        only that grain of room (the box's middle is where the engine cuts it between
-        ranks, and the grains are on the near side)."""
+        only that grain of room, where no grain goes (the ranks' first cut, at the box's
+        middle, falls the nearer the grains)."""
         reach = self.plate_size / 2 + d_max
         z_hi = max(column_top, self.cone_height + self.lift_height) + d_max
         lo = tuple(-d_max if axis in mirrors else -reach for axis in "xy")
@@ -266,9 +266,9 @@ class SlumpAnalysis(FrameAnalysis):
         return {"t": t, "slump_flow": slump_flow(pos[grounded, :2], r[grounded],
                                                  self.directions),
                 "slump": self.cone_height - top, "top": top,
-                # counted in the modelled sector: every grain has one image per other part
-                "grains": len(r) >> len(self.mirrors),
-                "body_grains": int(grounded.sum()) >> len(self.mirrors)}
+                # counted in the modelled sector: each plane doubled the grains
+                "grains": len(r) // 2 ** len(self.mirrors),
+                "body_grains": int(grounded.sum()) // 2 ** len(self.mirrors)}
 
     def conclude(self, curve: pd.DataFrame, frames=()) -> dict:
         last = curve.iloc[-1]

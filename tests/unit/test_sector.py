@@ -213,7 +213,7 @@ def test_a_sector_the_planes_cannot_cut_is_refused(sector):
 
 @pytest.mark.parametrize("scene", ["jring_small", "vfunnel_small", "ubox_small"])
 def test_a_scene_without_the_symmetry_refuses_a_sector(scene):
-    with pytest.raises(InputError, match=r"not symmetric about its axis.*--sector 360"):
+    with pytest.raises(InputError, match=r"cannot be modelled as a 90° sector.*--sector 360"):
         _case(90.0, scene).resolve()
 
 
@@ -229,3 +229,24 @@ def test_liggghts_refuses_the_mirror_planes_and_names_lammps():
 
 def test_a_preset_may_leave_the_sector_out():
     assert load_preset("real").sector == 360.0
+
+
+def test_a_resumed_sector_deck_lays_out_its_ranks_before_the_restart_and_rebalances():
+    from test_render_lammps import lift_resume
+    c = _case(90.0)
+    model = c.resolve()
+    text = c.template.render(c.scene.plan(model), model, DAMPING, lift_resume()).text
+    assert text.index("processors      * * 1") < text.index("read_restart")
+    assert "read_data" not in text
+    assert len(lines_starting(text, "fix             balance")) == 1
+    assert len(lines_starting(text, "fix             mirror_")) == 2
+
+
+def test_a_grain_pressed_into_the_plane_overlaps_its_image_by_twice_as_much():
+    """The overlap check sees the unfolded frame: 6 % of R into the plane is 12 % of R into
+    the image, as the whole heap's check would see the pair."""
+    from dem_orch.stability import max_overlap_fraction
+    r = 0.004
+    f = _frame(np.array([[0.94 * r, 0.1, 0.01], [0.05, 0.2, 0.01]]), np.array([r, r]))
+    assert max_overlap_fraction(f) == 0.0
+    assert max_overlap_fraction(f.unfolded(("x",))) == pytest.approx(0.12, rel=1e-6)

@@ -1,0 +1,59 @@
+"""A half of the half-size slump between one mirror plane, end to end on both ranks: the
+plane holds every grain on its side, the cut between the ranks follows them, the sector
+holds about half of the whole cone's grains, and the heap the analysis unfolds slumps and
+spreads within the scene's physical bounds."""
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dem_orch.dumps import read_frames
+from dem_orch.run import run_case
+
+pytestmark = pytest.mark.engine
+
+
+@pytest.fixture(scope="module")
+def half(first_lammps, tmp_path_factory):
+    from conftest import _make_case
+    # Seed 2: seed 1's half arches over the 60 mm top at these coarse grains (108 mm heap).
+    case = replace(_make_case(first_lammps, seed=2, sector=180.0), processes=2)
+    return case, run_case(case, tmp_path_factory.mktemp("half"), progress=False)
+
+
+def test_the_mirror_plane_holds_every_grain_on_its_side(half):
+    _, m = half
+    frames = list(read_frames(Path(m["run_dir"]) / "frames.dump"))
+    assert len(frames) > 10
+    for f in frames:
+        # A centre reaches the plane only by crossing it: it stays at least a few percent of
+        # the smallest grain's radius away (the overlap check's bound).
+        assert (f["y"] - 0.9 * f["radius"] > 0).all(), f.step
+    assert (frames[-1]["x"] < 0).sum() > 0.3 * len(frames[-1])
+
+
+def test_both_ranks_hold_grains_and_the_cut_moves_with_them(half):
+    _, m = half
+    log = (Path(m["run_dir"]) / "log.lammps").read_text()
+    assert "2 by 1 by 1 MPI processor grid" in log or "1 by 2 by 1 MPI processor grid" in log
+    # Each rank's neighbour pairs ("Neighs: ave max min"): with the grains all on one rank
+    # the min would be 0.
+    mins = [float(line.split()[-2]) for line in log.splitlines() if line.startswith("Neighs:")]
+    assert mins and min(mins) > 0
+
+
+def test_the_half_holds_half_the_grains_and_the_unfolded_heap_is_a_slump(
+        half, first_lammps, tmp_path, check_small_heap):
+    from conftest import _make_case
+    _, m = half
+    whole = run_case(_make_case(first_lammps, seed=2), tmp_path, progress=False)
+    assert m["particles_placed"] == pytest.approx(whole["particles_placed"] / 2, rel=0.01)
+    # The plane's wall layer packs looser than the cone's middle (2 % fewer grains at real
+    # sizes), and a seed moves the struck-off count by 1.2 % (sd).
+    assert 2 * m["particles"] == pytest.approx(whole["particles"], rel=0.1)
+    check_small_heap(m | {"particles": 2 * m["particles"]})
+    final = next(iter(read_frames(Path(m["run_dir"]) / "final.dump")))
+    # The heap is read off the whole: wider than the half's own extent across the plane.
+    assert m["slump_flow"] > float(np.max(final["y"] + final["radius"]))
