@@ -14,11 +14,12 @@ from dem_orch.run import calibrate_case, calibration_conditions
 pytestmark = pytest.mark.engine
 
 
-def _pair_and_plane(profile, make_case, gamma):
+def _pair_and_plane(profile, make_case, cohesive):
     b1 = make_case(profile, preset="default")
-    # B1's calibrated grain-pair damping, whatever the surface energy: one input for both.
+    # B1's calibrated grain-pair damping, with or without its surface energy: one input for
+    # both contacts.
     damping = calibrate_case(b1)["pp"]["input"]
-    case = replace(b1, mix=b1.mix.replace(gamma=gamma))
+    case = b1 if cohesive else replace(b1, mix=b1.mix.replace(gamma=0.0))
     model = case.resolve()
     c = case.template.contacts(model, {"pp": damping, "pw": damping})
     return case, model, c["pp"], c["pm"]
@@ -30,9 +31,8 @@ def test_the_grain_rebounds_from_the_plane_as_from_its_image(lammps_profile, mak
     if cohesive and lammps_profile.capabilities.wall_cohesion != "jkr":
         pytest.skip(f"{lammps_profile.describe()}: DMT walls, another cohesion law than the "
                     "grain pair's JKR")
-    case, model, pp, pm = _pair_and_plane(lammps_profile, make_case,
-                                          case_gamma := (0.185 if cohesive else 0.0))
-    assert pm.gamma > 0 if case_gamma else pm.gamma == 0
+    case, model, pp, pm = _pair_and_plane(lammps_profile, make_case, cohesive)
+    assert (pm.gamma > 0) == cohesive
     cond = calibration_conditions(case, model)
     pair = measure_restitution(lammps_profile, "pp", pp, cond)
     # The pair closes at the relative speed, the grain on the plane at half of it.
@@ -42,7 +42,7 @@ def test_the_grain_rebounds_from_the_plane_as_from_its_image(lammps_profile, mak
 
 
 def test_the_plane_pulls_off_with_the_pair_force(lammps_profile, make_case):
-    case, model, pp, pm = _pair_and_plane(lammps_profile, make_case, 0.185)
+    case, model, pp, pm = _pair_and_plane(lammps_profile, make_case, True)
     radius = model.psd.d_mean_volume / 2
     t_r = ph.rayleigh_time(radius, case.glass.density, case.fidelity.shear_modulus,
                            case.glass.poisson)

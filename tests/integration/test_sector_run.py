@@ -28,8 +28,8 @@ def test_the_mirror_plane_holds_every_grain_on_its_side(half):
     frames = list(read_frames(Path(m["run_dir"]) / "frames.dump"))
     assert len(frames) > 10
     for f in frames:
-        # A centre reaches the plane only by crossing it: it stays at least a few percent of
-        # the smallest grain's radius away (the overlap check's bound).
+        # No grain presses into the plane by the overlap limit, 10 % of its radius: every
+        # centre stays more than 0.9 R on its side.
         assert (f["y"] - 0.9 * f["radius"] > 0).all(), f.step
     assert (frames[-1]["x"] < 0).sum() > 0.3 * len(frames[-1])
 

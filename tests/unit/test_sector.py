@@ -3,6 +3,7 @@ the sector, the frames unfolded into the whole heap, the deck's mirror planes an
 and the refusals of a sector where the symmetry is not there."""
 
 import math
+
 import numpy as np
 import pytest
 
@@ -81,8 +82,8 @@ def test_the_mirror_contact_is_the_grain_pair_seen_from_the_plane(build):
     law = pm.cohesion
     assert ph.pulloff_force(pm.gamma, r, law) == pytest.approx(
         ph.pulloff_force(load_mix("B1").gamma, r / 2, "study"), rel=1e-12)
-    # The wall fix turns E into the pair modulus by its build's formula.
-    assert pm.E == pytest.approx(pp.E * pm.e_eff / c["pw"].e_eff * c["pw"].E / pp.E, rel=1e-12)
+    # The wall fix turns E into the pair modulus by its build's formula, as for the steel.
+    assert pm.E / pm.e_eff == pytest.approx(c["pw"].E / c["pw"].e_eff, rel=1e-12)
 
 
 # --- placement and frames ----------------------------------------------------------------
