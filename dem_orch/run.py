@@ -106,6 +106,8 @@ def run_case(case: Case, root: Path, force: bool = False, progress: bool = True,
 
     A read-only or full output directory raises ``WorkspaceError`` naming it.
     """
+    # A fidelity the scene cannot take is refused before its paired case runs.
+    case.resolve()
     ws = Workspace(case.directory(root), case.digest)
     paired_scene = case.scene.paired()
     paired = fill = None

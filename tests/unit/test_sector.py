@@ -251,3 +251,11 @@ def test_a_grain_pressed_into_the_plane_overlaps_its_image_by_twice_as_much():
     f = _frame(np.array([[0.94 * r, 0.1, 0.01], [0.05, 0.2, 0.01]]), np.array([r, r]))
     assert max_overlap_fraction(f) == 0.0
     assert max_overlap_fraction(f.unfolded(("x",))) == pytest.approx(0.12, rel=1e-6)
+
+
+def test_the_jring_refuses_a_sector_before_its_paired_slump_runs(tmp_path):
+    """The J-Ring's slump could take the quarter; the J-Ring cannot, and says so first."""
+    from dem_orch.run import run_case
+    with pytest.raises(InputError, match="scene jring_small cannot be modelled"):
+        run_case(_case(90.0, "jring_small"), tmp_path, progress=False)
+    assert not any(tmp_path.iterdir())
