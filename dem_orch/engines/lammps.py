@@ -86,12 +86,11 @@ def contacts(mix: Mix, glass: Material, steel: Material, fidelity: Fidelity,
             k_roll=k_roll,
             gamma_roll=ph.rolling_damping_input(k_roll, m_eff, e_mix) if k_roll else 0.0,
             e_eff=e_eff, restitution=e_mix)
-    out["pm"] = mirror_contact(out["pp"], mix, glass, cap.wall_modulus, cap.wall_cohesion)
+    out["pm"] = mirror_contact(out["pp"], mix, cap.wall_modulus, cap.wall_cohesion)
     return out
 
 
-def mirror_contact(pp: Contact, mix: Mix, glass: Material, wall_modulus: str,
-                   law: str) -> Contact:
+def mirror_contact(pp: Contact, mix: Mix, wall_modulus: str, law: str) -> Contact:
     """The contact of a grain with a mirror plane (pm): its grain–grain contact ``pp`` with
     its own image, as a wall fix expresses it (``dem_orch.physics``, mirror planes). The
     damping input is the pair's: every damping model's force on the grain comes out the same
@@ -101,7 +100,7 @@ def mirror_contact(pp: Contact, mix: Mix, glass: Material, wall_modulus: str,
     e_eff = ph.mirror_modulus(pp.e_eff)
     mu_roll, k_roll, gamma_roll = ph.mirror_rolling_inputs(pp.mu_roll, pp.k_roll,
                                                            pp.gamma_roll)
-    return replace(pp, cohesion=law, E=ph.wall_modulus_input(e_eff, glass.poisson, wall_modulus),
+    return replace(pp, cohesion=law, E=ph.wall_modulus_input(e_eff, pp.nu, wall_modulus),
                    gamma=ph.mirror_surface_energy(ph.engine_surface_energy(mix.gamma, law)),
                    mu_s=0.0, mu_roll=mu_roll, k_roll=k_roll, gamma_roll=gamma_roll,
                    e_eff=e_eff)

@@ -3,12 +3,12 @@ the sector, the frames unfolded into the whole heap, the deck's mirror planes an
 and the refusals of a sector where the symmetry is not there."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from dem_orch import physics as ph
-from dem_orch.case import Case
 from dem_orch.dumps import Frame
 from dem_orch.engines import lammps
 from dem_orch.errors import EngineNotFound, InputError
@@ -18,7 +18,8 @@ from dem_orch.mixes import load_materials, load_mix, load_psd
 from dem_orch.packing import Column, place
 from dem_orch.scenes import load_scene
 
-from test_render_lammps import DAMPING, NEW_BUILD, _model_string, lines_starting, profile
+from test_render_lammps import (DAMPING, NEW_BUILD, _model_string, case, lines_starting,
+                                profile)
 
 E_PAIR, R, GAMMA = 1.2e7, 3e-3, 0.2
 
@@ -155,12 +156,9 @@ def test_a_quarter_heap_measures_as_the_whole_it_stands_for():
 
 # --- the deck ------------------------------------------------------------------------------
 
-def _case(sector, scene="slump_small", prof=None):
-    m = load_materials()
-    fid = load_preset("test").replace(sector=sector)
-    return Case(mix=load_mix("B1"), scene=load_scene(scene), fidelity=fid,
-                profile=prof or profile(), glass=m["glass"], steel=m["steel"],
-                psd=load_psd(), seed=1)
+def _case(sector, scene="slump_small"):
+    c = case(scene=scene)
+    return replace(c, fidelity=c.fidelity.replace(sector=sector))
 
 
 def test_a_quarter_deck_has_two_mirror_planes_with_the_image_contact_and_a_moving_cut():
