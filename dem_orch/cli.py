@@ -1010,7 +1010,8 @@ def cost(scenes, engine, record_dirs, check_dirs):
                 raise InputError(f"{d}: no other measured run of scene {got.scene} on "
                                  f"{got.engine} to predict it from; record one with dem-run "
                                  "cost --record")
-            fid = Fidelity("run", got.size_scale, got.shear_modulus, got.dt_fraction, 0.05)
+            fid = Fidelity("run", got.size_scale, got.shear_modulus, got.dt_fraction, 0.05,
+                           sector=got.sector)
             pr = cm.predict(others, fid)
             measured_core = got.engine_time * got.processes
             rows.append({"run": got.run, "from": _cost_sources(pr),

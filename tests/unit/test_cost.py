@@ -13,14 +13,15 @@ from dem_orch.fidelity import Fidelity
 
 
 def _run(tmp_path, name="ubox_small-B1-test-s1-lammps-x", scale=2.0, dt=1e-4, engine=7.0,
-         processes=1):
+         processes=1, sector=None):
     """A finished run: 100 grains filled over steps 0–1000, 80 from the strike-off (step
     1000) to 1500, then 80 flowing to step 3500 with 20 leaving at step 3000."""
     d = tmp_path / name
     d.mkdir()
     (d / "state.json").write_text(json.dumps({
         "scene": {"name": "ubox_small"}, "processes": processes,
-        "fidelity": {"size_scale": scale, "shear_modulus": 1e7, "dt_fraction": 0.45}}))
+        "fidelity": {"size_scale": scale, "shear_modulus": 1e7, "dt_fraction": 0.45}
+        | ({} if sector is None else {"sector": sector})}))
     (d / "metrics.json").write_text(json.dumps({
         "engine_key": "lammps-20210929u2", "dt": dt, "particles_placed": 100,
         "particles": 80, "engine_time": engine}))
@@ -148,6 +149,19 @@ def test_the_command_checks_a_run_against_its_reference(tmp_path, monkeypatch):
     assert "refused: grains too coarse" in box_test
     (box_default,) = [ln for ln in lines if ln.split()[:2] == ["ubox", "default"]]
     assert "no measured lammps run" in box_default
+
+
+def test_a_sector_run_is_checked_as_the_sector_it_modelled(tmp_path, monkeypatch):
+    monkeypatch.setattr(cm, "COSTS", tmp_path / "costs.json")
+    whole = _run(tmp_path, "whole", scale=1.0, dt=0.5e-4, engine=20.0)
+    # A quarter at ×0.5 holds 8 / 4 = 2 times the whole's grains at ×1 (200, not the whole's
+    # 800), at half the timestep: 4 times its particle-steps, 80 s. The synthetic quarter
+    # placed 100 grains and took 40 s.
+    quarter = _run(tmp_path, "quarter", scale=0.5, dt=0.25e-4, engine=40.0, sector=90.0)
+    result = CliRunner().invoke(cli, ["cost", "--record", str(whole), "--check", str(quarter)])
+    assert result.exit_code == 0, result.output
+    (row,) = [ln for ln in result.output.splitlines() if ln.startswith("quarter")]
+    assert "200 / 100" in row and "80 / 40 s" in row and "2.00" in row
 
 
 def test_checking_a_run_of_a_scene_never_measured_is_refused(tmp_path, monkeypatch):
