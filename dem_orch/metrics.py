@@ -32,13 +32,19 @@ def main_body(positions: np.ndarray, radii: np.ndarray, gap: float) -> np.ndarra
     return labels == volume.argmax()
 
 
-def spread_diameters(xy: np.ndarray, radii: np.ndarray, directions: int) -> tuple[float, float]:
-    """(largest diameter, diameter perpendicular to it), m, of a set of discs in the plane:
-    the width of their projection, edges included, over ``directions`` angles in [0, π)."""
+def spread_widths(xy: np.ndarray, radii: np.ndarray, directions: int) -> np.ndarray:
+    """Width (m) of a set of discs in the plane, edges included, along each of
+    ``directions`` angles k·π/directions from the x axis."""
     theta = np.arange(directions) * math.pi / directions
     u = np.column_stack([np.cos(theta), np.sin(theta)])
     proj = xy @ u.T
-    width = (proj + radii[:, None]).max(axis=0) - (proj - radii[:, None]).min(axis=0)
+    return (proj + radii[:, None]).max(axis=0) - (proj - radii[:, None]).min(axis=0)
+
+
+def spread_diameters(xy: np.ndarray, radii: np.ndarray, directions: int) -> tuple[float, float]:
+    """(largest diameter, diameter perpendicular to it), m, of a set of discs in the plane:
+    the width of their projection over ``directions`` angles in [0, π)."""
+    width = spread_widths(xy, radii, directions)
     k = int(width.argmax())
     return float(width[k]), float(width[(k + directions // 2) % directions])
 

@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from dem_orch.dumps import Frame
-from dem_orch.metrics import first_crossing, main_body, slump_flow
+from dem_orch.metrics import first_crossing, main_body, slump_flow, spread_widths
 from dem_orch.scenes import load_scene
 from dem_orch.scenes.slump import SlumpAnalysis
 
@@ -35,6 +35,14 @@ def test_ellipse_gives_mean_of_axes():
     pos, r = hex_disc(0.4, 0.008, ellipse=(1.25, 0.75))
     # largest diameter 0.5 m, perpendicular 0.3 m, mean 0.4 m
     assert slump_flow(pos[:, :2], r) == pytest.approx(0.4, abs=0.008)
+
+
+def test_the_width_of_two_discs_along_each_direction():
+    # Discs of radius r at (±a, 0): the width along angle θ is 2a·|cos θ| + 2r.
+    a, r = 0.1, 0.01
+    w = spread_widths(np.array([[a, 0.0], [-a, 0.0]]), np.array([r, r]), 8)
+    theta = np.arange(8) * math.pi / 8
+    assert w == pytest.approx(2 * a * np.abs(np.cos(theta)) + 2 * r)
 
 
 def test_runaway_grains_are_not_part_of_the_spread():
