@@ -493,15 +493,18 @@ def write_pictures(case: Case, directory: Path, vtk: bool = False,
         shown = frames[-1] if when is None else min(
             frames, key=lambda f: abs((f.step - step0) * model.dt - when))
         t_shown = (shown.step - step0) * model.dt
+        # A sector is drawn as the whole heap its analysis measured.
+        unfolded = (f", {case.fidelity.sector:g}° sector unfolded" if plan.mirrors else "")
         tmp = directory / f".snapshot.{os.getpid()}.png"
         try:
-            snapshot_png(shown, tmp, walls=[_shape_at(w, t_shown, stages, step0, model.dt)
-                                            for w in walls],
+            snapshot_png(shown.unfolded(plan.mirrors), tmp,
+                         walls=[_shape_at(w, t_shown, stages, step0, model.dt)
+                                for w in walls],
                          removed=[w.shape for w in gone],
                          title=f"{case.mix.name}, {case.scene.name}, {case.fidelity.name}: "
                          f"{case.profile.engine} {case.profile.version}, "
                          f"{t_shown:.2f} s after the "
-                         f"{plan.t0_stage} started")
+                         f"{plan.t0_stage} started{unfolded}")
             tmp.replace(snapshot)
         finally:
             tmp.unlink(missing_ok=True)

@@ -57,3 +57,19 @@ def test_the_half_holds_half_the_grains_and_the_unfolded_heap_is_a_slump(
     final = next(iter(read_frames(Path(m["run_dir"]) / "final.dump")))
     # The heap is read off the whole: wider than the half's own extent across the plane.
     assert m["slump_flow"] > float(np.max(final["y"] + final["radius"]))
+
+
+def test_the_snapshot_draws_the_whole_heap_the_analysis_measured(half, monkeypatch):
+    import dem_orch.run as run_module
+    case, m = half
+    drawn = {}
+
+    def capture(frame, path, **options):
+        drawn.update(frame=frame, title=options["title"])
+        Path(path).write_bytes(b"")
+    monkeypatch.setattr(run_module, "snapshot_png", capture)
+    run_module.write_pictures(case, Path(m["run_dir"]))
+    final = next(iter(read_frames(Path(m["run_dir"]) / "final.dump")))
+    assert len(drawn["frame"]) == 2 * len(final)
+    assert (drawn["frame"]["y"] < 0).sum() == len(final)
+    assert "180° sector unfolded" in drawn["title"]
