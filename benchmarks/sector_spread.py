@@ -89,12 +89,15 @@ def main() -> None:
         for k in keys:
             m, se = summary(rows, k)
             cells.append(f"{m * 1e3:15.1f} ± {se * 1e3:4.1f}")
-        print(f"{name + f', mean of {len(rows)} (± standard error)':66s} " + " ".join(cells))
-    cells = []
+        grains = summary(rows, "grains")[0]
+        print(f"{name + f', mean of {len(rows)} (± standard error)':58s} {grains:7.0f} "
+              + " ".join(cells))
+    (gw, _), (gq, _) = summary(groups["whole"], "grains"), summary(groups["quarter"], "grains")
+    cells = [f"{(gq / gw - 1) * 100:+6.1f} %"]
     for k in keys:
         (mw, sw), (mq, sq) = summary(groups["whole"], k), summary(groups["quarter"], k)
         cells.append(f"{(mq - mw) * 1e3:+15.1f} ± {math.hypot(sw, sq) * 1e3:4.1f}")
-    print(f"{'quarter − whole':66s} " + " ".join(cells))
+    print(f"{'quarter − whole':58s} " + " ".join(cells))
     for name, rows in groups.items():
         m, se = summary([{"d": r["near"] - r["away"]} for r in rows], "d")
         print(f"{name}: near the planes' directions − away from them {m * 1e3:+.1f} ± "

@@ -362,6 +362,8 @@ def _execute(case: Case, directory: Path, resume: bool = True, progress: bool = 
     case.scene.check(model)
     tpl.supports(plan, case.profile)
     tpl.supports_rolling(case.rolling, case.profile)
+    for line in tpl.cautions(plan, case.profile):
+        notice(f"{case.mix.name}, {case.scene.name}: {line}")
     tpl.wall_files(plan, model)
     preflight = _preflight(case, model)
     # Restart files of a run with other damping inputs are not resumed: its state is theirs.

@@ -168,6 +168,11 @@ class EngineTemplate(ABC):
                                      f"{wall.name}); run this scene with --engine "
                                      f"{self.alternative}")
 
+    def cautions(self, plan, profile: EngineProfile) -> list[str]:
+        """What this build does to a plan it runs that the results do not show: one line
+        each, told before the engine starts."""
+        return []
+
     alternative: ClassVar[str] = ""
     #: the grain–grain rolling laws (``case.ROLLING_LAWS``) this engine's decks can express
     ROLLING_LAWS: ClassVar[frozenset] = frozenset({"relative"})

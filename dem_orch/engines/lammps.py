@@ -151,6 +151,19 @@ class LammpsTemplate(EngineTemplate):
         return contacts(c.mix, c.glass, c.steel, c.fidelity, model.psd, c.profile,
                         damping_input)
 
+    def cautions(self, plan, profile) -> list[str]:
+        # A grain at a mirror plane meets its image there: the plane must hold its rolling as
+        # the grain pair would, at μ_r·|F_n + 2F_pulloff|. A build that caps walls at the
+        # net normal force lets grains roll freely on a plane they barely press, and the
+        # heap spreads ahead along the planes (docs/speed.md, "Where the quarter's spread
+        # parts from the whole's").
+        if plan.mirrors and profile.capabilities.wall_friction_load == "net":
+            return [f"{profile.describe()} caps a mirror plane's rolling at μ_r·|F_n|, the "
+                    "grain pair's at μ_r·|F_n + 2F_pulloff|: the heap runs ahead along the "
+                    "planes (B1: 6–7 mm further there than between them); a build that caps "
+                    "walls as its grain pairs (dem-run list) does not"]
+        return []
+
     def supports_rolling(self, law, profile) -> None:
         if law == "own-spin" and "python/invoke" not in profile.styles.get("fix", ()):
             raise EngineNotFound(f"{profile.describe()} lacks the PYTHON package (fix "
