@@ -152,16 +152,14 @@ class LammpsTemplate(EngineTemplate):
                         damping_input)
 
     def cautions(self, plan, profile) -> list[str]:
-        # A grain at a mirror plane meets its image there: the plane must hold its rolling as
-        # the grain pair would, at μ_r·|F_n + 2F_pulloff|. A build that caps walls at the
-        # net normal force lets grains roll freely on a plane they barely press, and the
-        # heap spreads ahead along the planes (docs/speed.md, "Where the quarter's spread
-        # parts from the whole's").
-        if plan.mirrors and profile.capabilities.wall_friction_load == "net":
-            return [f"{profile.describe()} caps a mirror plane's rolling at μ_r·|F_n|, the "
-                    "grain pair's at μ_r·|F_n + 2F_pulloff|: the heap runs ahead along the "
-                    "planes (B1: 6–7 mm further there than between them); a build that caps "
-                    "walls as its grain pairs (dem-run list) does not"]
+        # Measured, not derived: the planes' rebound, their cohesion law, their rolling
+        # resistance and their cap were each changed without moving the lanes (docs/speed.md,
+        # "Where the quarter's spread parts from the whole's").
+        if plan.mirrors:
+            return ["a sector's slump flow comes out within about 7 mm of the whole cone's, "
+                    "not within its seed scatter (B1; on LAMMPS 2021 the heap runs 6–7 mm "
+                    "further along the mirror planes than between them): for a final "
+                    "answer, run the whole cone (--sector 360)"]
         return []
 
     def supports_rolling(self, law, profile) -> None:

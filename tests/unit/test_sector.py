@@ -180,19 +180,13 @@ def test_a_quarter_deck_has_two_mirror_planes_with_the_image_contact_and_a_movin
 
 
 @pytest.mark.parametrize("build", [{}, NEW_BUILD], ids=["2021", "2025"])
-def test_a_build_whose_walls_hold_less_rolling_than_its_pairs_is_named_before_a_sector_runs(
-        build):
+def test_a_sector_run_is_told_how_far_its_slump_flow_is_from_the_whole_cones(build):
     prof = profile(**build)
     c = replace(_case(90.0), profile=prof)
-    model = c.resolve()
-    cautions = c.template.cautions(c.scene.plan(model), prof)
+    (line,) = c.template.cautions(c.scene.plan(c.resolve()), prof)
+    assert "7 mm" in line and "--sector 360" in line
     whole = replace(_case(360.0), profile=prof)
     assert whole.template.cautions(whole.scene.plan(whole.resolve()), prof) == []
-    if prof.capabilities.wall_friction_load == "net":
-        (line,) = cautions
-        assert "μ_r·|F_n|" in line and "along the planes" in line
-    else:
-        assert cautions == []
 
 
 def test_the_whole_deck_has_no_mirror_and_keeps_the_engines_own_cut():
