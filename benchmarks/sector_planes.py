@@ -1,7 +1,8 @@
 """What a sector's mirror planes do to the grains beside them: two probes.
 
     python benchmarks/sector_planes.py images DIR...
-    python benchmarks/sector_planes.py run --rolling-factor F --out DIR -- SLUMP-ARGS...
+    python benchmarks/sector_planes.py run [--rolling-factor F] [--damping MODEL] --out DIR
+        -- SLUMP-ARGS...
 
 ``images`` reads each quarter run's first and last frames (``frames.dump``), unfolds them
 across the planes, and counts the contacts the planes stand for: a grain with its own image
@@ -9,9 +10,11 @@ across the planes, and counts the contacts the planes stand for: a grain with it
 prints, per frame, the grains, those touching a plane and both counts.
 
 ``run`` runs ``dem-run slump SLUMP-ARGS`` with every mirror plane's rolling coefficient
-μ_r (and so its cap μ_r·|F_n|) multiplied by F, the rest of the planes' contact as the
+μ_r (and so its cap μ_r·|F_n|) multiplied by F, and with ``--damping`` its normal damping
+model replaced by MODEL (a LAMMPS ``damping`` keyword), its input calibrated so that a grain
+rebounds off the plane at the pair's restitution; the rest of the planes' contact is as the
 package derives it. The run's directory is named as an unchanged run's, so ``--out`` must
-be a directory of its own for each F.
+be a directory of its own for each variant.
 """
 
 from __future__ import annotations
@@ -54,17 +57,28 @@ def image_contacts(path: Path) -> list[dict]:
     return rows
 
 
-def run(factor: float, slump_args: list[str]) -> int:
+def run(factor: float, damping: str | None, slump_args: list[str]) -> int:
     import dem_orch.engines.lammps as lammps
+    from dem_orch.calibration import calibrate
     from dem_orch.cli import main as dem_run
+    from dem_orch.run import calibration_conditions
 
-    derived = lammps.mirror_contact
+    derived = lammps.LammpsTemplate.contacts
 
-    def scaled(*args, **kwargs):
-        c = derived(*args, **kwargs)
-        return replace(c, mu_roll=c.mu_roll * factor)
+    def varied(self, model, damping_input=None):
+        out = derived(self, model, damping_input)
+        pm = replace(out["pm"], mu_roll=out["pm"].mu_roll * factor)
+        # Without damping inputs these are the calibration decks' own contacts.
+        if damping and damping_input is not None:
+            case = model.case
+            pm = replace(pm, damping=damping, restitution=case.mix.e_pp)
+            got = calibrate(case.profile, "pw", pm, calibration_conditions(case, model))
+            print(f"planes: damping {damping} {got['input']:.6g}, rebound "
+                  f"{got['measured']:.4f} (the pair's restitution {got['target']})", flush=True)
+            pm = replace(pm, damping_input=got["input"])
+        return out | {"pm": pm}
 
-    lammps.mirror_contact = scaled
+    lammps.LammpsTemplate.contacts = varied
     dem_run(["slump", *slump_args])
     return 0
 
@@ -75,13 +89,14 @@ def main() -> int:
     im = sub.add_parser("images")
     im.add_argument("runs", nargs="+", type=Path)
     rn = sub.add_parser("run")
-    rn.add_argument("--rolling-factor", type=float, required=True)
+    rn.add_argument("--rolling-factor", type=float, default=1.0)
+    rn.add_argument("--damping", help="the planes' normal damping model, e.g. viscoelastic")
     rn.add_argument("--out", type=Path, required=True)
     rn.add_argument("slump_args", nargs=argparse.REMAINDER)
     args = ap.parse_args()
     if args.probe == "run":
         rest = [a for a in args.slump_args if a != "--"]
-        return run(args.rolling_factor, [*rest, "--out", str(args.out)])
+        return run(args.rolling_factor, args.damping, [*rest, "--out", str(args.out)])
     print(f"{'run':58s} {'step':>7s} {'grains':>7s} {'at a plane':>10s} "
           f"{'own image':>10s} {'another image':>13s}")
     for d in args.runs:

@@ -152,9 +152,9 @@ class LammpsTemplate(EngineTemplate):
                         damping_input)
 
     def cautions(self, plan, profile) -> list[str]:
-        # Measured, not derived: the planes' rebound, their cohesion law, their rolling
-        # resistance and their cap were each changed without moving the lanes (docs/speed.md,
-        # "Where the quarter's spread parts from the whole's").
+        # Measured, not derived: the planes' rebound, their cohesion law, their damping model,
+        # their rolling resistance and its cap were each changed without moving the lanes
+        # (docs/speed.md, "Where the quarter's spread parts from the whole's").
         if plan.mirrors:
             return ["a sector's slump flow comes out within about 7 mm of the whole cone's, "
                     "not within its seed scatter (B1; on LAMMPS 2021 the heap runs 6–7 mm "
