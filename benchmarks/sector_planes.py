@@ -1,8 +1,8 @@
 """What a sector's mirror planes do to the grains beside them: two probes.
 
     python benchmarks/sector_planes.py images DIR...
-    python benchmarks/sector_planes.py run [--rolling-factor F] [--damping MODEL] --out DIR
-        -- SLUMP-ARGS...
+    python benchmarks/sector_planes.py run [--rolling-factor F] [--damping MODEL]
+        [--walls-without-cohesion] --out DIR -- SLUMP-ARGS...
 
 ``images`` reads each quarter run's first and last frames (``frames.dump``), unfolds them
 across the planes, and counts the contacts the planes stand for: a grain with its own image
@@ -13,7 +13,9 @@ prints, per frame, the grains, those touching a plane and both counts.
 μ_r (and so its cap μ_r·|F_n|) multiplied by F, and with ``--damping`` its normal damping
 model replaced by MODEL (a LAMMPS ``damping`` keyword), its input calibrated so that a grain
 rebounds off the plane at the pair's restitution; the rest of the planes' contact is as the
-package derives it. The run's directory is named as an unchanged run's, so ``--out`` must
+package derives it. ``--walls-without-cohesion`` takes the cohesion out of the plate's and
+the cone's contact (Hertz walls, whose friction and rolling every build caps at μ·|F_n|),
+the planes' kept. The run's directory is named as an unchanged run's, so ``--out`` must
 be a directory of its own for each variant.
 """
 
@@ -57,7 +59,7 @@ def image_contacts(path: Path) -> list[dict]:
     return rows
 
 
-def run(factor: float, damping: str | None, slump_args: list[str]) -> int:
+def run(factor: float, damping: str | None, bare_walls: bool, slump_args: list[str]) -> int:
     import dem_orch.engines.lammps as lammps
     from dem_orch.calibration import calibrate
     from dem_orch.cli import main as dem_run
@@ -76,7 +78,9 @@ def run(factor: float, damping: str | None, slump_args: list[str]) -> int:
             print(f"planes: damping {damping} {got['input']:.6g}, rebound "
                   f"{got['measured']:.4f} (the pair's restitution {got['target']})", flush=True)
             pm = replace(pm, damping_input=got["input"])
-        return out | {"pm": pm}
+        # A contact without surface energy renders as hertz/material.
+        pw = replace(out["pw"], gamma=0.0) if bare_walls else out["pw"]
+        return out | {"pm": pm, "pw": pw}
 
     lammps.LammpsTemplate.contacts = varied
     dem_run(["slump", *slump_args])
@@ -91,12 +95,14 @@ def main() -> int:
     rn = sub.add_parser("run")
     rn.add_argument("--rolling-factor", type=float, default=1.0)
     rn.add_argument("--damping", help="the planes' normal damping model, e.g. viscoelastic")
+    rn.add_argument("--walls-without-cohesion", action="store_true")
     rn.add_argument("--out", type=Path, required=True)
     rn.add_argument("slump_args", nargs=argparse.REMAINDER)
     args = ap.parse_args()
     if args.probe == "run":
         rest = [a for a in args.slump_args if a != "--"]
-        return run(args.rolling_factor, args.damping, [*rest, "--out", str(args.out)])
+        return run(args.rolling_factor, args.damping, args.walls_without_cohesion,
+                   [*rest, "--out", str(args.out)])
     print(f"{'run':58s} {'step':>7s} {'grains':>7s} {'at a plane':>10s} "
           f"{'own image':>10s} {'another image':>13s}")
     for d in args.runs:
