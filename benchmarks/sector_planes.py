@@ -2,7 +2,7 @@
 
     python benchmarks/sector_planes.py images DIR...
     python benchmarks/sector_planes.py run [--rolling-factor F] [--damping MODEL]
-        [--walls-without-cohesion] --out DIR -- SLUMP-ARGS...
+        [--walls-without-cohesion] [--all-damping MODEL] --out DIR -- SLUMP-ARGS...
 
 ``images`` reads each quarter run's first and last frames (``frames.dump``), unfolds them
 across the planes, and counts the contacts the planes stand for: a grain with its own image
@@ -15,7 +15,10 @@ model replaced by MODEL (a LAMMPS ``damping`` keyword), its input calibrated so 
 rebounds off the plane at the pair's restitution; the rest of the planes' contact is as the
 package derives it. ``--walls-without-cohesion`` takes the cohesion out of the plate's and
 the cone's contact (Hertz walls, whose friction and rolling every build caps at μ·|F_n|),
-the planes' kept. The run's directory is named as an unchanged run's, so ``--out`` must
+the planes' kept. ``--all-damping`` gives every contact of the run (grains, walls and
+planes) the damping model MODEL, each calibrated as the package calibrates its own; it
+applies to whole cones too (the run's printed contact line still names the build's own
+model). The run's directory is named as an unchanged run's, so ``--out`` must
 be a directory of its own for each variant.
 """
 
@@ -59,7 +62,8 @@ def image_contacts(path: Path) -> list[dict]:
     return rows
 
 
-def run(factor: float, damping: str | None, bare_walls: bool, slump_args: list[str]) -> int:
+def run(factor: float, damping: str | None, bare_walls: bool, all_damping: str | None,
+        slump_args: list[str]) -> int:
     import dem_orch.engines.lammps as lammps
     from dem_orch.calibration import calibrate
     from dem_orch.cli import main as dem_run
@@ -83,6 +87,15 @@ def run(factor: float, damping: str | None, bare_walls: bool, slump_args: list[s
         return out | {"pm": pm, "pw": pw}
 
     lammps.LammpsTemplate.contacts = varied
+    if all_damping:
+        build_contacts = lammps.contacts
+
+        def swapped(*args):
+            *head, profile = args[:6]
+            caps = replace(profile.capabilities, damping=all_damping)
+            return build_contacts(*head, replace(profile, capabilities=caps), *args[6:])
+
+        lammps.contacts = swapped
     dem_run(["slump", *slump_args])
     return 0
 
@@ -96,13 +109,14 @@ def main() -> int:
     rn.add_argument("--rolling-factor", type=float, default=1.0)
     rn.add_argument("--damping", help="the planes' normal damping model, e.g. viscoelastic")
     rn.add_argument("--walls-without-cohesion", action="store_true")
+    rn.add_argument("--all-damping", help="every contact's damping model, e.g. viscoelastic")
     rn.add_argument("--out", type=Path, required=True)
     rn.add_argument("slump_args", nargs=argparse.REMAINDER)
     args = ap.parse_args()
     if args.probe == "run":
         rest = [a for a in args.slump_args if a != "--"]
         return run(args.rolling_factor, args.damping, args.walls_without_cohesion,
-                   [*rest, "--out", str(args.out)])
+                   args.all_damping, [*rest, "--out", str(args.out)])
     print(f"{'run':58s} {'step':>7s} {'grains':>7s} {'at a plane':>10s} "
           f"{'own image':>10s} {'another image':>13s}")
     for d in args.runs:

@@ -152,15 +152,18 @@ class LammpsTemplate(EngineTemplate):
                         damping_input)
 
     def cautions(self, plan, profile) -> list[str]:
-        # Measured, not derived: the planes' rebound, their cohesion law, their damping model,
-        # their rolling resistance and its cap were each changed without moving the lanes
-        # (docs/speed.md, "Where the quarter's spread parts from the whole's").
-        if plan.mirrors:
-            return ["a sector's slump flow comes out within about 7 mm of the whole cone's, "
-                    "not within its seed scatter (B1; on LAMMPS 2021 the heap runs 6–7 mm "
-                    "further along the mirror planes than between them): for a final "
-                    "answer, run the whole cone (--sector 360)"]
-        return []
+        # Measured, not derived (docs/speed.md, "Where the quarter's spread parts from the
+        # whole's"): the lanes come with a plate that holds its grains at μ·|F_n| alone,
+        # on either build, and not with anything of the planes' own contact.
+        if not plan.mirrors:
+            return []
+        lanes = ("; on this build, whose walls hold grains at μ·|F_n| and not at "
+                 "μ·|F_n + 2F_pulloff|, the heap also runs 6–8 mm further along the mirror "
+                 "planes than between them" if profile.capabilities.wall_friction_load == "net"
+                 else "")
+        return ["a sector's slump flow comes out within about 7 mm of the whole cone's, not "
+                f"within its seed scatter (B1{lanes}): for a final answer, run the whole cone "
+                "(--sector 360)"]
 
     def supports_rolling(self, law, profile) -> None:
         if law == "own-spin" and "python/invoke" not in profile.styles.get("fix", ()):

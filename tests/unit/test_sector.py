@@ -185,6 +185,8 @@ def test_a_sector_run_is_told_how_far_its_slump_flow_is_from_the_whole_cones(bui
     c = replace(_case(90.0), profile=prof)
     (line,) = c.template.cautions(c.scene.plan(c.resolve()), prof)
     assert "7 mm" in line and "--sector 360" in line
+    # The lanes along the planes were measured with walls that hold grains at μ·|F_n| only.
+    assert ("along the mirror planes" in line) == (prof.capabilities.wall_friction_load == "net")
     whole = replace(_case(360.0), profile=prof)
     assert whole.template.cautions(whole.scene.plan(whole.resolve()), prof) == []
 
