@@ -153,8 +153,8 @@ class LammpsTemplate(EngineTemplate):
 
     def cautions(self, plan, profile) -> list[str]:
         # Measured, not derived (docs/speed.md, "Where the quarter's spread parts from the
-        # whole's"): the lanes come with a plate that holds its grains at μ·|F_n| alone,
-        # on either build, and not with anything of the planes' own contact.
+        # whole's"): the lanes were seen where the plate holds its grains at μ·|F_n| alone,
+        # and moved with nothing of the planes' own contact.
         if not plan.mirrors:
             return []
         lanes = ("; on this build, whose walls hold grains at μ·|F_n| and not at "
