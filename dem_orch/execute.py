@@ -150,14 +150,17 @@ def run_engine(profile: EngineProfile, deck_path: Path, *, total_time: float | N
         cmd = mpi_launcher(profile, processes) + cmd
     t0 = time.perf_counter()
     lines: list[str] = []
+    # Open MPI's session files in a tree of this engine's own (profiles.SESSION_DIR_ENV).
+    session = tempfile.TemporaryDirectory(prefix="dem_orch-mpi-", ignore_cleanup_errors=True)
     try:
         # errors="replace": LIGGGHTS 3.8.0 may print stray bytes from a freed buffer after
         # its ERROR line; they must not hide the message.
         proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                 stdin=subprocess.DEVNULL, text=True, errors="replace",
                                 bufsize=1, preexec_fn=_die_with_parent,
-                                env=engine_environment(processes))
+                                env=engine_environment(processes, session.name))
     except OSError as exc:
+        session.cleanup()
         raise EngineNotFound(f"cannot start {profile.executable}: {exc.strerror}; "
                              "reinstall the engine or pick another with --engine") from None
     assert proc.stdout is not None
@@ -207,6 +210,7 @@ def run_engine(profile: EngineProfile, deck_path: Path, *, total_time: float | N
         raise
     finally:
         reader.join(timeout=STOP_GRACE)
+        session.cleanup()
     text = "".join(lines)
     _save_screen(cwd, log, lines)
     err = tpl.engine_error(text)

@@ -233,13 +233,25 @@ SINGLETON_ENV = {"OMPI_MCA_ess_singleton_isolated": "1", "OMPI_MCA_pml": "ob1",
                  "OMPI_MCA_btl": "self"}
 
 
-def engine_environment(processes: int) -> dict[str, str]:
+#: Open MPI's base of the session directory tree. Every Open MPI process makes its session
+#: directory in one tree under $TMPDIR, and a finishing process removes the tree's shared
+#: top while a starting one makes its own below it: with engines started side by side (the
+#: tests, a batch, the calibration) about one start in thirty failed in MPI_Init
+#: ("orte_session_dir failed", exit code 1), none with a tree per engine (60 starts each,
+#: four at a time, both cores busy).
+SESSION_DIR_ENV = "OMPI_MCA_orte_tmpdir_base"
+
+
+def engine_environment(processes: int, session_dir: str | None = None) -> dict[str, str]:
     """The environment an engine runs in: this process's, plus ``SINGLETON_ENV`` where it
-    runs as one rank without a launcher."""
+    runs as one rank without a launcher, and ``session_dir`` (a directory of this engine's
+    own) as Open MPI's session tree."""
     env = dict(os.environ)
     if processes == 1:
         for name, value in SINGLETON_ENV.items():
             env.setdefault(name, value)
+    if session_dir is not None:
+        env.setdefault(SESSION_DIR_ENV, session_dir)
     return env
 
 
@@ -252,7 +264,7 @@ def probe(engine: str, executable: str) -> EngineProfile:
         with tempfile.TemporaryDirectory(prefix="dem_orch-probe-") as scratch:
             out = subprocess.run([exe, "-h"], capture_output=True, text=True,
                                  timeout=60, stdin=subprocess.DEVNULL, cwd=scratch,
-                                 env=engine_environment(1))
+                                 env=engine_environment(1, scratch))
     except (OSError, subprocess.TimeoutExpired) as exc:
         raise EngineNotFound(f"cannot run {executable}: {exc}; check the path or reinstall "
                              "the engine") from None
@@ -297,7 +309,7 @@ def _probe_python(executable: str, *environment: str) -> str | None:
             out = subprocess.run([executable, "-in", "in.probe", "-log", "none",
                                   "-echo", "none"], capture_output=True, text=True,
                                  timeout=60, stdin=subprocess.DEVNULL, cwd=scratch,
-                                 env=engine_environment(1))
+                                 env=engine_environment(1, scratch))
     except (OSError, subprocess.TimeoutExpired) as exc:
         return f"cannot run {executable}: {exc}"
     if out.returncode == 0:
