@@ -236,9 +236,9 @@ SINGLETON_ENV = {"OMPI_MCA_ess_singleton_isolated": "1", "OMPI_MCA_pml": "ob1",
 #: Open MPI's base of the session directory tree. Every Open MPI process makes its session
 #: directory in one tree under $TMPDIR, and a finishing process removes the tree's shared
 #: top while a starting one makes its own below it: with engines started side by side (the
-#: tests, a batch, the calibration) about one start in thirty failed in MPI_Init
-#: ("orte_session_dir failed", exit code 1), none with a tree per engine (60 starts each,
-#: four at a time, both cores busy).
+#: tests, a batch, the calibration) 2 of 60 LIGGGHTS starts failed in MPI_Init
+#: ("orte_session_dir failed", exit code 1), none of 120 with a tree per engine (four at a
+#: time, both cores busy).
 SESSION_DIR_ENV = "OMPI_MCA_orte_tmpdir_base"
 
 
