@@ -242,6 +242,25 @@ def _verdict(profile: EngineProfile, kind: str, contact: Contact, cond: Conditio
                f"narrows the jump")
 
 
+def _past_stable(profile: EngineProfile, kind: str, cond: Conditions, x: float, step: float,
+                 e_at) -> RunUnstable | None:
+    """Whether an open-ended damping's step up from ``x`` to ``x·step`` went past what the
+    integration follows: an error naming it if more damping rebounded faster (by more than
+    the phase mean's jumps), None if not. Past its limit an explicit step overshoots the
+    damping force, and the pair is thrown apart; below 1.05 times its approach speed that
+    looks like a rebound (LAMMPS 2025, B1 pw at real sizes, 0.3 T_R: 0.258 at 1e7, 0.0004
+    at 6e7, 0.33 at 8e7, 0.76 at 1e8), and a tenfold step from 1e7 lands past the target
+    (1.05e7) on a rebound above it."""
+    e_here, e_next = e_at(x), e_at(x * step)
+    if step <= 1 or e_next <= e_here + STEP_TOLERANCE:
+        return None
+    return RunUnstable(f"{profile.engine}: the {kind} calibration collision rebounded faster at "
+                       f"damping input {x * step:g} ({e_next:.3f}) than at {x:g} "
+                       f"({e_here:.3f}): at dt {cond.dt_fraction:g} T_R the integration "
+                       "cannot follow so strong a damping; use --dt-fraction "
+                       f"{safer_dt_fraction(cond.dt_fraction):g} or less")
+
+
 def calibrate(profile: EngineProfile, kind: str, contact: Contact, cond: Conditions,
               use_cache: bool = True) -> dict:
     """The damping input that makes ``contact`` rebound at ``contact.restitution``.
@@ -282,15 +301,18 @@ def calibrate(profile: EngineProfile, kind: str, contact: Contact, cond: Conditi
             if not lo < x * step < hi:
                 break
             try:
-                crossed = (e_at(x * step) > target) != (e_at(x) > target)
-            except RunUnstable:
+                past = _past_stable(profile, kind, cond, x, step, e_at)
+            except RunUnstable as exc:
+                past = exc
+            if past:
                 # Too strong a damping for the timestep: the target may still lie between
                 # x and the unstable input. Shorter steps; refused when they run out.
                 retreats += 1
                 if retreats > OPEN_RETREATS:
-                    raise
+                    raise past
                 step = math.sqrt(step)
                 continue
+            crossed = (e_at(x * step) > target) != (e_at(x) > target)
             if crossed:
                 break
             x *= step

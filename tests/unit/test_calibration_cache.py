@@ -116,6 +116,33 @@ def test_an_open_search_that_steps_past_the_stable_damping_closes_in_below_it(en
     assert 1e7 < r["input"] < 2e7
 
 
+def _thrown_apart_above(limit, law):
+    """``law`` below the damping input ``limit``; above it the explicit step overshoots the
+    damping force and throws the pair apart at under 1.05 times its approach speed, which
+    reads as a rebound: LAMMPS 2025's B1 pw collision at real sizes, 0.3 T_R, rebounds at
+    0.258 at 1e7, 0.0004 at 6e7, 0.33 at 8e7 and 0.76 at 1e8."""
+    return lambda x: law(x) if x <= limit else 0.76
+
+
+def test_a_step_onto_a_rebound_that_rises_with_the_damping_closes_in_below_it(engine):
+    # e = 0.249 at 1.05e7; the tenfold step from 1e7 lands on 0.76, above the target, so the
+    # pair is never bracketed unless more damping rebounding faster counts as past the limit.
+    engine.law = _thrown_apart_above(7e7, lambda x: 1.0 / (1.0 + (x / 6.1e6) ** 2))
+    r = cal.calibrate(PROFILE, "pw", replace(CONTACT, damping="viscoelastic",
+                                             restitution=0.248), COND)
+    assert r["measured"] == pytest.approx(0.248, abs=cal.TOLERANCE)
+    assert 1e7 < r["input"] < 1.1e7
+
+
+def test_a_target_only_past_the_rising_rebound_is_refused_with_a_smaller_timestep(engine):
+    engine.law = _thrown_apart_above(1.5e7, lambda x: 1.0 / (1.0 + (x / 3e6) ** 2))
+    with pytest.raises(RunUnstable, match="rebounded faster at damping input .* use "
+                                          "--dt-fraction"):
+        cal.calibrate(PROFILE, "pp", replace(CONTACT, damping="viscoelastic", restitution=0.02),
+                      COND)
+    assert not cache_file().exists()
+
+
 def test_a_target_past_the_stable_damping_is_refused_with_a_smaller_timestep(engine):
     engine.law = _unstable_above(1.5e7, lambda x: 1.0 / (1.0 + (x / 3e6) ** 2))
     with pytest.raises(RunUnstable, match="lost its spheres"):
