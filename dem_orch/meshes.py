@@ -278,9 +278,11 @@ def mesh_frustum(shape: Frustum, size: float) -> tuple[np.ndarray, np.ndarray]:
     elements of about ``size`` (m), normals towards the axis (where the grains are)."""
     with _gmsh_model("frustum") as gmsh:
         occ = gmsh.model.occ
-        line = occ.addLine(occ.addPoint(shape.r0, 0, shape.z0),
-                           occ.addPoint(shape.r1, 0, shape.z1))
-        occ.revolve([(1, line)], 0, 0, 0, 0, 0, 1, 2 * math.pi)
+        start, end = shape.arc
+        c, s = math.cos(start), math.sin(start)
+        line = occ.addLine(occ.addPoint(shape.r0 * c, shape.r0 * s, shape.z0),
+                           occ.addPoint(shape.r1 * c, shape.r1 * s, shape.z1))
+        occ.revolve([(1, line)], 0, 0, 0, 0, 0, 1, end - start)
         points, triangles = _mesh_current_model(gmsh, size)
     outward = np.column_stack([points[:, 0], points[:, 1], np.zeros(len(points))])
     return points, _orient(points, triangles, -outward[triangles].mean(axis=1))
@@ -290,8 +292,8 @@ def mesh_plate(shape: Plate, size: float) -> tuple[np.ndarray, np.ndarray]:
     """Points and triangles of the square plate with elements of about ``size`` (m), normals
     up."""
     with _gmsh_model("plate") as gmsh:
-        h = shape.size / 2
-        gmsh.model.occ.addRectangle(-h, -h, 0, shape.size, shape.size)
+        (x0, y0, _), (x1, y1, _) = shape.bbox
+        gmsh.model.occ.addRectangle(x0, y0, 0, x1 - x0, y1 - y0)
         points, triangles = _mesh_current_model(gmsh, size)
     points[:, 2] = 0.0  # exactly on the plane: the engine's plate sits at z = 0
     return points, _orient(points, triangles, np.array([0.0, 0.0, 1.0]))
@@ -464,7 +466,11 @@ def write_stl(points: np.ndarray, triangles: np.ndarray, path: Path) -> Path:
 # --- cache ---
 
 def _digest(shape: Shape, size: float) -> str:
-    key = {"kind": shape.kind, "shape": asdict(shape), "size": size, "mesher": MESHER_VERSION}
+    fields = asdict(shape)
+    if not fields.get("mirrors", True):
+        # A whole wall keeps the name it had before walls could be cut to a sector.
+        del fields["mirrors"]
+    key = {"kind": shape.kind, "shape": fields, "size": size, "mesher": MESHER_VERSION}
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
 

@@ -263,6 +263,22 @@ def mirror_rolling_inputs(mu_roll_pair: float, k_roll_pair: float,
     return 0.5 * mu_roll_pair, 0.5 * k_roll_pair, 0.5 * gamma_roll_pair
 
 
+def mirror_sjkr_energy_density(k_pair: float) -> float:
+    """LIGGGHTS SJKR energy density k (J/m³) of the plane contact: SJKR attracts with k times
+    2πR*δ, and the pair's R*·δ (R/2 at overlap 2δ) is the plane's (R at δ): the pair's k."""
+    return k_pair
+
+
+def mirror_epsd2_rolling_input(mu_roll_pair: float) -> float:
+    """LIGGGHTS ``epsd2`` coefficientRollingFriction of the plane contact: its torque cap
+    μ_roll·|F_n|·R* is the pair's at R* = R/2 and the plane's at R* = R, so it halves. The
+    spring, k_t·R*², the engine derives from the tangential stiffness: a rigid plane's is
+    four times what the image's rotation gives the pair (twice its k_t at R*², against the
+    pair's k_t·R²/4 turned twice as far), the stiffness a grain meets on the steel; the
+    torque reaches the same cap in a quarter of the rotation."""
+    return 0.5 * mu_roll_pair
+
+
 def timestep(fraction: float, r_min: float, density: float, shear_modulus: float,
              poisson: float) -> float:
     """Timestep (s) as a fraction of the Rayleigh time of the smallest sphere."""

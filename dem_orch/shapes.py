@@ -8,7 +8,7 @@ them for LIGGGHTS and for the VTK output. Lengths m, areas m²; z is up, the pla
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 Box = tuple[tuple[float, float, float], tuple[float, float, float]]
 
@@ -24,45 +24,68 @@ def frustum_lateral_area(r1: float, r2: float, h: float) -> float:
     return math.pi * (r1 + r2) * math.hypot(h, r1 - r2)
 
 
+def _cut_fraction(mirrors: tuple[str, ...]) -> float:
+    """The share of an axisymmetric wall the mirror planes normal to ``mirrors`` keep."""
+    return 0.5 ** len(mirrors)
+
+
+def _cut_box(box: Box, mirrors: tuple[str, ...]) -> Box:
+    """``box`` cut at 0 on each axis of ``mirrors``: the positive side kept."""
+    lo, hi = box
+    return tuple(0.0 if a in mirrors else v for a, v in zip("xyz", lo)), hi
+
+
 @dataclass(frozen=True)
 class Plate:
     """Square plate of side ``size`` (m) in the plane z = 0, centred on the z axis; grains
-    stand on its upper side."""
+    stand on its upper side. ``mirrors``: the axes normal to a sector's mirror planes
+    (``SECTOR_MIRRORS``), where only the plate's part on their positive side is a wall (a
+    mesh must lie in the engine's box, which ends a grain behind each plane)."""
 
     size: float
+    mirrors: tuple[str, ...] = ()
 
     kind = "plate"
 
     @property
     def area(self) -> float:
-        return self.size ** 2
+        return self.size ** 2 * _cut_fraction(self.mirrors)
 
     @property
     def bbox(self) -> Box:
-        return centred_box(self.size, self.size, 0.0, 0.0)
+        return _cut_box(centred_box(self.size, self.size, 0.0, 0.0), self.mirrors)
 
 
 @dataclass(frozen=True)
 class Frustum:
     """Lateral surface of a conical frustum about the z axis, open at both ends: radius
     ``r0`` at height ``z0`` to ``r1`` at ``z1`` (m). Equal radii make a cylinder. Grains are
-    inside it."""
+    inside it. ``mirrors``: as the plate's, the part on the planes' positive side."""
 
     r0: float
     z0: float
     r1: float
     z1: float
+    mirrors: tuple[str, ...] = ()
 
     kind = "frustum"
 
     @property
     def area(self) -> float:
-        return frustum_lateral_area(self.r0, self.r1, self.z1 - self.z0)
+        return frustum_lateral_area(self.r0, self.r1, self.z1 - self.z0) * \
+            _cut_fraction(self.mirrors)
 
     @property
     def bbox(self) -> Box:
         r = max(self.r0, self.r1)
-        return (-r, -r, self.z0), (r, r, self.z1)
+        return _cut_box(((-r, -r, self.z0), (r, r, self.z1)), self.mirrors)
+
+    @property
+    def arc(self) -> tuple[float, float]:
+        """The angles (rad, about z from the x axis) the sector's part runs between."""
+        if "x" in self.mirrors and "y" not in self.mirrors:
+            return -math.pi / 2, math.pi / 2
+        return 0.0, 2 * math.pi * _cut_fraction(self.mirrors)
 
     @property
     def min_radius(self) -> float:
@@ -146,6 +169,17 @@ class Mirror:
     axis: str
 
     kind = "mirror"
+
+
+def cut_to_sector(shape, mirrors: tuple[str, ...]):
+    """The part of an axisymmetric wall on the positive side of the mirror planes normal to
+    ``mirrors``; the wall itself without planes. Only the plate and frustums can be cut: the
+    scenes that can be modelled as a sector (``Scene.sectors``) have no other walls."""
+    if not mirrors or shape.kind == "mirror":
+        return shape
+    if not isinstance(shape, (Plate, Frustum)):
+        raise TypeError(f"a {shape.kind} wall cannot be cut to a sector")
+    return replace(shape, mirrors=tuple(mirrors))
 
 
 @dataclass(frozen=True)

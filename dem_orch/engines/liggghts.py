@@ -12,8 +12,9 @@ use ``fix move/mesh``, and each stage ends by a loop of short runs, 3.8.0 having
 Contact model: ``pair_style gran model hertz tangential history cohesion sjkr
 rolling_friction epsd2``, with per-type material tables (``fix property/global``). In a
 scene's deck each size class the fill holds is an atom type of its own (1 to n, smallest
-first) and the steel walls are type n + 1; the two-body decks have one grain type and the
-steel. How each measured parameter reaches it:
+first), the steel walls are type n + 1 and a sector's mirror planes type n + 2 (primitive
+planes with the grain–image contact, ``mirror_contact``); the two-body decks have one grain
+type and the steel. How each measured parameter reaches it:
 
 - γ → ``cohesionEnergyDensity`` k so that the pull-off force is the study's 1.5·π·γ·R*
   (``physics.sjkr_cohesion_energy_density``), per type pair at that pair's own R*: SJKR's
@@ -50,7 +51,7 @@ from __future__ import annotations
 
 import math
 import shutil
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +61,7 @@ from .. import physics as ph
 from ..errors import EngineNotFound
 from ..fidelity import Fidelity
 from ..mixes import Material, Mix, SizeDistribution
+from ..shapes import cut_to_sector
 from .base import EngineTemplate, collision_box, collision_kinematics, deck_context
 from .deck import Deck, deck_meta, environment
 from .profiles import MESH_WALL_FIXES, EngineProfile
@@ -152,7 +154,25 @@ def contacts(mix: Mix, glass: Material, steel: Material, fidelity: Fidelity,
             tangential_reduce=TANGENTIAL_REDUCE,
             hard_particles=hard, soft_particles=soft, e_eff=e_eff, r_eff=r_eff,
             restitution=e_mix, pulloff_force=ph.pulloff_force(mix.gamma, r_eff, "study"))
+    out["pm"] = mirror_contact(out["pp"], e_s, steel.poisson, r_ref)
     return out
+
+
+def mirror_contact(pp: Contact, e_rigid: float, nu_rigid: float, radius: float) -> Contact:
+    """The contact of a grain of ``radius`` (m) with a mirror plane (pm): its grain–grain
+    contact ``pp`` with its own image, as a primitive wall of a type of its own expresses it
+    (``dem_orch.physics``, mirror planes). The plane takes the steel's material
+    (``e_rigid`` Pa, ``nu_rigid``): E* is then the grain's E/(1−ν²) within 1e-4, twice the
+    pair's, as the image's Hertz force asks. The damping input is the pair's: Hertz damps
+    with β(e)·√(S_n·m*), which at twice S_n and twice m* is twice the pair's coefficient, at
+    half the pair's closing speed. No sliding friction: the image's surface slides with the
+    grain's."""
+    e_eff = ph.effective_modulus(pp.E, pp.nu, e_rigid, nu_rigid)
+    return replace(pp, E_other=e_rigid, nu_other=nu_rigid, mu_s=0.0,
+                   mu_roll=ph.mirror_epsd2_rolling_input(pp.mu_roll),
+                   cohesion_energy_density=ph.mirror_sjkr_energy_density(
+                       pp.cohesion_energy_density),
+                   e_eff=e_eff, r_eff=radius)
 
 
 def class_cohesion(mix: Mix, radii: list[float], pp: Contact, pw: Contact
@@ -167,30 +187,39 @@ def class_cohesion(mix: Mix, radii: list[float], pp: Contact, pw: Contact
 
 
 def material_tables(pp: Contact, pw: Contact, k_pp: list[list[float]] | None = None,
-                    k_pw: list[float] | None = None) -> dict:
+                    k_pw: list[float] | None = None, pm: Contact | None = None) -> dict:
     """The ``fix property/global`` tables: n grain types (n = len(k_pw), one without the
-    class tables) and the steel as type n + 1. Per type (``youngsModulus``,
-    ``poissonsRatio``) and per type pair, row by row; grain pairs take ``pp``'s values, a
-    grain on the steel ``pw``'s, the cohesion per class pair. Walls never touch walls:
-    steel–steel repeats a grain–steel value, which keeps the table symmetric and in range."""
+    class tables), the steel as type n + 1 and, with ``pm``, the mirror planes as type n + 2.
+    Per type (``youngsModulus``, ``poissonsRatio``) and per type pair, row by row; grain
+    pairs take ``pp``'s values, a grain on the steel ``pw``'s, a grain on a mirror ``pm``'s
+    with its own class pair's cohesion (the image is of its own size), the cohesion per
+    class pair. Walls never touch walls: a wall pair repeats the last grain class's value on
+    the first of the two walls, which keeps the table symmetric and in range."""
     if k_pp is None:
         k_pp, k_pw = [[pp.cohesion_energy_density]], [pw.cohesion_energy_density]
     n = len(k_pw)
+    walls = [pw] + ([pm] if pm is not None else [])
+    k_wall = [k_pw] + ([[k_pp[a][a] for a in range(n)]] if pm is not None else [])
 
     def pairs(grains, wall):
-        return [grains(a, b) if a < n and b < n else wall(min(a, b, n - 1))
-                for a in range(n + 1) for b in range(n + 1)]
+        def one(a, b):
+            if a < n and b < n:
+                return grains(a, b)
+            grain, other = (a, b) if a < n else (b, a) if b < n else (n - 1, min(a, b))
+            return wall(other - n, grain)
+        return [one(a, b) for a in range(n + len(walls)) for b in range(n + len(walls))]
 
     def same(field):
-        return pairs(lambda a, b: getattr(pp, field), lambda a: getattr(pw, field))
+        return pairs(lambda a, b: getattr(pp, field), lambda w, a: getattr(walls[w], field))
 
-    return {"types": n + 1,
-            "youngsModulus": [pp.E] * n + [pw.E_other],
-            "poissonsRatio": [pp.nu] * n + [pw.nu_other],
+    return {"types": n + len(walls),
+            "youngsModulus": [pp.E] * n + [w.E_other for w in walls],
+            "poissonsRatio": [pp.nu] * n + [w.nu_other for w in walls],
             "coefficientRestitution": same("damping_input"),
             "coefficientFriction": same("mu_s"),
             "coefficientRollingFriction": same("mu_roll"),
-            "cohesionEnergyDensity": pairs(lambda a, b: k_pp[a][b], lambda a: k_pw[a])}
+            "cohesionEnergyDensity": pairs(lambda a, b: k_pp[a][b],
+                                           lambda w, a: k_wall[w][a])}
 
 
 def grain_types(packing) -> tuple[list[int], np.ndarray]:
@@ -201,6 +230,21 @@ def grain_types(packing) -> tuple[list[int], np.ndarray]:
     classes = packing.size_classes()
     present = sorted(set(int(c) for c in classes))
     return present, np.searchsorted(present, classes) + 1
+
+
+def sector_box(plan) -> tuple[tuple, tuple]:
+    """The deck's box (m): the plan's, except that a sector's reaches as far behind its x
+    plane as it must for its middle, where 3.8.0 cuts the ranks (it has no balance command),
+    to lie at the placed grains' median x, the ranks cut along x alone. A sector's grains lie
+    in the box's corner at the axis: its own middle would leave one rank with every grain
+    of the fill, and the default grid cuts the tall box across z, where the heap leaves the
+    upper rank as it spreads. The room behind the plane holds no grain; a half's median is
+    at its axis, by the symmetry across x = 0 that the cut then keeps."""
+    lo, hi = plan.box
+    if not plan.mirrors:
+        return lo, hi
+    middle = float(np.median(plan.packing.positions[:, 0]))
+    return (min(lo[0], 2 * middle - hi[0]), *lo[1:]), hi
 
 
 def render_collision(kind: str, contact: Contact, radius: float, density: float,
@@ -267,8 +311,8 @@ class LiggghtsTemplate(EngineTemplate):
     LOG = LOG
     alternative = "lammps"
     SHAPES = frozenset({"plate", "frustum", "bars", "vfunnel", "tube", "gate", "panel",
-                        "ubox"})
-    MOVING_SHAPES = SHAPES
+                        "ubox", "mirror"})
+    MOVING_SHAPES = SHAPES - {"mirror"}
 
     def supports(self, plan, profile) -> None:
         if not profile.capabilities.mesh_walls:
@@ -294,10 +338,12 @@ class LiggghtsTemplate(EngineTemplate):
         return (meshes,)
 
     def wall_files(self, plan, model, cache: Path | None = None) -> dict[str, Path]:
-        """Every wall's mesh (ASCII STL, m) by name, each checked by ``meshes.check_stl``
+        """Every wall's mesh (ASCII STL, m) by name, cut to the plan's sector (a mirror plane is
+        a primitive wall, no mesh), each checked by ``meshes.check_stl``
         against its analytic area and bounding box, cached ones included: a mesh edited or
         corrupted in the cache is refused (InputError) before an engine runs."""
-        return meshes.wall_meshes({w.name: w.shape for w in plan.walls},
+        return meshes.wall_meshes({w.name: cut_to_sector(w.shape, plan.mirrors)
+                                   for w in plan.walls if w.shape.kind != "mirror"},
                                   model.case.fidelity.mesh_size,
                                   cache or meshes.default_cache())
 
@@ -307,12 +353,14 @@ class LiggghtsTemplate(EngineTemplate):
         cohesion; a pure function of its arguments (the packing is seeded, the meshes
         deterministic)."""
         paths = self.wall_files(plan, model, mesh_dir)
-        names = {w.name: f"{WALL_PREFIX}{w.name}.stl" for w in plan.walls}
+        names = {name: f"{WALL_PREFIX}{name}.stl" for name in paths}
         density = model.case.glass.density
-        lo, hi = plan.box
+        lo, hi = sector_box(plan)
         present, kinds = grain_types(plan.packing)
         types = {"glass": 1, "steel": len(present) + 1}
-        files = {"packing.data": plan.packing.lammps_data(density, lo, hi, types["steel"],
+        if plan.mirrors:
+            types["mirror"] = len(present) + 2
+        files = {"packing.data": plan.packing.lammps_data(density, lo, hi, max(types.values()),
                                                           grain_types=kinds)}
         files |= {names[n]: paths[n].read_text() for n in names}
         pair = self.contacts(model, damping_input)
@@ -320,8 +368,10 @@ class LiggghtsTemplate(EngineTemplate):
         ctx = deck_context(plan, model, pp, pw, resume)
         ctx["files"]["walls"] = names
         radii = [plan.packing.psd.diameters[k] / 2 for k in present]
-        tables = material_tables(pp, pw, *class_cohesion(model.case.mix, radii, pp, pw))
-        ctx |= {"types": types, "tables": tables, "dump_format": DUMP_FORMAT}
+        tables = material_tables(pp, pw, *class_cohesion(model.case.mix, radii, pp, pw),
+                                 pm=pair["pm"] if plan.mirrors else None)
+        ctx |= {"types": types, "tables": tables, "dump_format": DUMP_FORMAT,
+                "pm": pair["pm"], "ranks_along_x": bool(plan.mirrors)}
         text = self.environment().get_template(f"{plan.script}.in.j2").render(ctx)
         return Deck(f"{plan.script}.in", text, files, deck_meta(plan, model, density))
 

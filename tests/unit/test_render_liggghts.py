@@ -493,3 +493,86 @@ def test_atom_types_start_at_1_whatever_classes_the_fill_holds():
                                               psd.diameters[5]]) / 2, psd)
     present, kinds = liggghts.grain_types(two)
     assert present == [2, 5] and list(kinds) == [2, 1, 2]
+
+
+# --- a sector between mirror planes ------------------------------------------------------
+
+def _sector(sector, mesh_dir, resume=None):
+    c = case()
+    c = replace(c, fidelity=c.fidelity.replace(sector=sector))
+    model = c.resolve()
+    plan = c.scene.plan(model)
+    return c, model, plan, c.template.render(plan, model, DAMPING, resume, mesh_dir=mesh_dir)
+
+
+def test_a_quarter_has_two_primitive_mirror_planes_of_a_type_of_their_own(mesh_dir):
+    c, model, plan, deck = _sector(90.0, mesh_dir)
+    text = deck.text
+    pm = c.template.contacts(model, DAMPING)["pm"]
+    mirror = steel(deck)              # the last type the packing file declares
+    assert f"type {mirror - 1}" in text and f"type {mirror} " in text
+    for axis in "xy":
+        assert (f"fix             mirror_{axis} all wall/gran {MODEL} primitive type {mirror} "
+                f"{axis}plane 0.0{SETTINGS}") in text.splitlines()
+    # No mesh for a plane, and none replaces it when the funnel goes.
+    assert not any(name.startswith("wall-mirror") for name in deck.files)
+    assert "mirror" not in "".join(lines_starting(text, "fix             walls"))
+    assert len(lines_starting(text, "unfix           mirror")) == 0
+    # The mirror type's row of the tables: no sliding friction, the pair's damping input,
+    # half the pair's rolling cap, each class's own pair cohesion.
+    n = mirror
+    table = {f: np.array(_table(text, f)[1:], dtype=float).reshape(n, n)
+             for f in ("coefficientFriction", "coefficientRestitution",
+                       "coefficientRollingFriction", "cohesionEnergyDensity")}
+    grains = n - 2
+    assert (table["coefficientFriction"][:grains, n - 1] == 0).all()
+    assert (table["coefficientRestitution"][:grains, n - 1] == DAMPING["pp"]).all()
+    assert np.allclose(table["coefficientRollingFriction"][:grains, n - 1],
+                       table["coefficientRollingFriction"][0, 0] / 2, rtol=1e-5)
+    k = table["cohesionEnergyDensity"]
+    assert np.allclose(k[:grains, n - 1], np.diag(k)[:grains], rtol=1e-5)
+    assert pm.mu_s == 0 and pm.e_eff == pytest.approx(2 * c.template.contacts(
+        model, DAMPING)["pp"].e_eff, rel=1e-3)
+
+
+def test_a_quarters_meshes_are_cut_to_it_and_lie_in_its_box(mesh_dir, tmp_path):
+    _, model, plan, deck = _sector(90.0, mesh_dir)
+    lo, hi = _box(deck.files["packing.data"])
+    whole = {w.name: w.shape for w in plan.walls}
+    for name in ("plate", "cone", "funnel"):
+        (tmp_path / f"{name}.stl").write_text(deck.files[f"wall-{name}.stl"])
+        mesh = meshio.read(tmp_path / f"{name}.stl", file_format="stl")
+        p = mesh.points
+        assert (p[:, :2] >= -1e-9).all() and (p > lo).all() and (p < hi).all(), name
+        tri = p[mesh.get_cells_type("triangle")]
+        area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]),
+                                    axis=1).sum()
+        assert area == pytest.approx(whole[name].area / 4, rel=0.01), name
+
+
+def test_a_sectors_ranks_cut_along_x_at_the_grains_median(mesh_dir):
+    _, _, plan, deck = _sector(90.0, mesh_dir)
+    text = deck.text
+    assert lines_starting(text, "processors") == ["processors      * 1 1"]
+    assert text.index("processors") < text.index("read_data")
+    lo, hi = _box(deck.files["packing.data"])
+    x = plan.packing.positions[:, 0]
+    middle = (lo[0] + hi[0]) / 2
+    assert (x < middle).sum() == pytest.approx(len(x) / 2, abs=1)
+    assert hi[0] == plan.box[1][0] and lo[1] == plan.box[0][1]
+    # A half is cut at its axis: the box is the plan's, symmetric across x = 0.
+    _, _, plan, deck = _sector(180.0, mesh_dir)
+    lo, hi = _box(deck.files["packing.data"])
+    assert lo[0] == pytest.approx(-hi[0], abs=0.02)
+
+
+def test_a_resumed_sector_deck_lays_out_its_ranks_before_the_restart(mesh_dir):
+    _, _, _, deck = _sector(90.0, mesh_dir, lift_resume())
+    text = deck.text
+    assert text.index("processors      * 1 1") < text.index("read_restart")
+    assert len(lines_starting(text, "fix             mirror_")) == 2
+
+
+def test_the_whole_cone_has_no_mirror_type_and_keeps_the_engines_own_cut(render):
+    deck = render()
+    assert "mirror" not in deck.text and "processors" not in deck.text

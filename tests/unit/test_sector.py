@@ -228,14 +228,18 @@ def test_a_scene_without_the_symmetry_refuses_a_sector(scene):
         _case(90.0, scene).resolve()
 
 
-def test_liggghts_refuses_the_mirror_planes_and_names_lammps():
+def test_liggghts_runs_the_mirror_planes_but_cannot_move_them():
     from dem_orch.engines import template
+    from dem_orch.scenes.base import Motion, Wall
     from test_render_liggghts import profile as liggghts_profile
     c = _case(90.0)
     plan = c.scene.plan(c.resolve())
     prof = liggghts_profile()
-    with pytest.raises(EngineNotFound, match=r"no mirror walls .*--engine lammps"):
-        template("liggghts").supports(plan, prof)
+    template("liggghts").supports(plan, prof)
+    moving = replace(plan, walls=plan.walls + (Wall("mirror_z", plan.walls[-1].shape,
+                                                    Motion("lift", (0, 0, 1), 1.0)),))
+    with pytest.raises(EngineNotFound, match=r"cannot move mirror walls .*--engine lammps"):
+        template("liggghts").supports(moving, prof)
 
 
 def test_a_preset_may_leave_the_sector_out():
