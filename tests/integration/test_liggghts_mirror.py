@@ -1,8 +1,7 @@
 """The mirror plane of a sector run on LIGGGHTS: a primitive wall of a type of its own on
 which a grain meets what it would meet in the whole heap, its own image. Head-on, the grain
 at v against the plane and two grains at ±v against each other rebound alike; pulled off,
-the plane holds the grain with the grain pair's pull-off force; rolling on it, the grain is
-braked by the pair's torque cap."""
+the plane holds the grain with the grain pair's pull-off force."""
 
 from dataclasses import replace
 

@@ -1,7 +1,7 @@
-"""A half of the half-size slump between one mirror plane, end to end on both ranks: the
-plane holds every grain on its side, the cut between the ranks follows them, the sector
-holds about half of the whole cone's grains, and the heap the analysis unfolds slumps and
-spreads within the scene's physical bounds."""
+"""A half of the half-size slump between one mirror plane, end to end on both ranks, on
+LAMMPS and on LIGGGHTS: the plane holds every grain on its side, both ranks hold grains,
+the sector holds about half of the whole cone's grains, and the heap the analysis unfolds
+slumps and spreads within the scene's physical bounds."""
 
 from dataclasses import replace
 from pathlib import Path
@@ -10,16 +10,28 @@ import numpy as np
 import pytest
 
 from dem_orch.dumps import read_frames
+from dem_orch.engines import detect
 from dem_orch.run import run_case
 
-pytestmark = pytest.mark.engine
+ENGINES = [pytest.param("lammps", marks=pytest.mark.engine("lammps")),
+           pytest.param("liggghts", marks=pytest.mark.engine("liggghts"))]
+LOGS = {"lammps": "log.lammps", "liggghts": "log.liggghts"}
+
+
+@pytest.fixture(scope="module", params=ENGINES)
+def engine(request):
+    return request.param
+
+
+def _profile(engine, request):
+    return request.getfixturevalue("first_lammps") if engine == "lammps" else detect(engine)
 
 
 @pytest.fixture(scope="module")
-def half(first_lammps, tmp_path_factory):
+def half(engine, request, tmp_path_factory):
     from conftest import _make_case
     # Seed 2: seed 1's half arches over the 60 mm top at these coarse grains (108 mm heap).
-    case = replace(_make_case(first_lammps, seed=2, sector=180.0), processes=2)
+    case = replace(_make_case(_profile(engine, request), seed=2, sector=180.0), processes=2)
     return case, run_case(case, tmp_path_factory.mktemp("half"), progress=False)
 
 
@@ -34,9 +46,9 @@ def test_the_mirror_plane_holds_every_grain_on_its_side(half):
     assert (frames[-1]["x"] < 0).sum() > 0.3 * len(frames[-1])
 
 
-def test_both_ranks_hold_grains_and_the_cut_moves_with_them(half):
-    _, m = half
-    log = (Path(m["run_dir"]) / "log.lammps").read_text()
+def test_both_ranks_hold_grains(half):
+    case, m = half
+    log = (Path(m["run_dir"]) / LOGS[case.profile.engine]).read_text()
     assert "2 by 1 by 1 MPI processor grid" in log or "1 by 2 by 1 MPI processor grid" in log
     # Each rank's neighbour pairs ("Neighs: ave max min"): with the grains all on one rank
     # the min would be 0.
@@ -45,10 +57,10 @@ def test_both_ranks_hold_grains_and_the_cut_moves_with_them(half):
 
 
 def test_the_half_holds_half_the_grains_and_the_unfolded_heap_is_a_slump(
-        half, first_lammps, tmp_path, check_small_heap):
+        half, tmp_path, check_small_heap):
     from conftest import _make_case
-    _, m = half
-    whole = run_case(_make_case(first_lammps, seed=2), tmp_path, progress=False)
+    case, m = half
+    whole = run_case(_make_case(case.profile, seed=2), tmp_path, progress=False)
     assert m["particles_placed"] == pytest.approx(whole["particles_placed"] / 2, rel=0.01)
     # The plane's wall layer packs looser than the cone's middle (2 % fewer grains at real
     # sizes), and a seed moves the struck-off count by 1.2 % (sd).
