@@ -171,7 +171,14 @@ class EngineTemplate(ABC):
     def cautions(self, plan, profile: EngineProfile) -> list[str]:
         """What this build does to a plan it runs that the results do not show: one line
         each, told before the engine starts."""
-        return []
+        # Measured, not derived (docs/speed.md, "The quarter on every build at real sizes"):
+        # the same error on LAMMPS 2021, LAMMPS 2025 and LIGGGHTS.
+        if not plan.mirrors:
+            return []
+        return ["a sector's slump flow comes out within about 7 mm of the whole cone's, not "
+                "within its seed scatter (B1: 4.6–7.2 mm long at real sizes on LAMMPS 2021, "
+                "LAMMPS 2025 and LIGGGHTS, its heap running ahead along the mirror planes): for "
+                "a final answer, run the whole cone (--sector 360)"]
 
     alternative: ClassVar[str] = ""
     #: the grain–grain rolling laws (``case.ROLLING_LAWS``) this engine's decks can express

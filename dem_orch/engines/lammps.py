@@ -151,20 +151,6 @@ class LammpsTemplate(EngineTemplate):
         return contacts(c.mix, c.glass, c.steel, c.fidelity, model.psd, c.profile,
                         damping_input)
 
-    def cautions(self, plan, profile) -> list[str]:
-        # Measured, not derived (docs/speed.md, "Where the quarter's spread parts from the
-        # whole's"): the lanes were seen where the plate holds its grains at μ·|F_n| alone,
-        # and moved with nothing of the planes' own contact.
-        if not plan.mirrors:
-            return []
-        lanes = ("; on this build, whose walls hold grains at μ·|F_n| and not at "
-                 "μ·|F_n + 2F_pulloff|, the heap also runs 6–8 mm further along the mirror "
-                 "planes than between them" if profile.capabilities.wall_friction_load == "net"
-                 else "")
-        return ["a sector's slump flow comes out within about 7 mm of the whole cone's, not "
-                f"within its seed scatter (B1{lanes}): for a final answer, run the whole cone "
-                "(--sector 360)"]
-
     def supports_rolling(self, law, profile) -> None:
         if law == "own-spin" and "python/invoke" not in profile.styles.get("fix", ()):
             raise EngineNotFound(f"{profile.describe()} lacks the PYTHON package (fix "

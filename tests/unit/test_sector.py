@@ -179,14 +179,14 @@ def test_a_quarter_deck_has_two_mirror_planes_with_the_image_contact_and_a_movin
     assert balance.split()[4] == str(model.check_every)
 
 
-@pytest.mark.parametrize("build", [{}, NEW_BUILD], ids=["2021", "2025"])
+@pytest.mark.parametrize("build", ["2021", "2025", "liggghts"])
 def test_a_sector_run_is_told_how_far_its_slump_flow_is_from_the_whole_cones(build):
-    prof = profile(**build)
+    from test_render_liggghts import profile as liggghts_profile
+    prof = {"2021": profile(), "2025": profile(**NEW_BUILD), "liggghts": liggghts_profile()}[build]
     c = replace(_case(90.0), profile=prof)
     (line,) = c.template.cautions(c.scene.plan(c.resolve()), prof)
-    assert "7 mm" in line and "--sector 360" in line
-    # The lanes along the planes were measured with walls that hold grains at μ·|F_n| only.
-    assert ("along the mirror planes" in line) == (prof.capabilities.wall_friction_load == "net")
+    # Measured on all three builds: the quarter runs ahead along its planes on each.
+    assert "7 mm" in line and "--sector 360" in line and "along the mirror planes" in line
     whole = replace(_case(360.0), profile=prof)
     assert whole.template.cautions(whole.scene.plan(whole.resolve()), prof) == []
 
