@@ -172,8 +172,8 @@ class EngineTemplate(ABC):
         """What this build does to a plan it runs that the results do not show: one line
         each, told before the engine starts."""
         # Measured, not derived (docs/speed.md, "The quarter on every build at real sizes"
-        # and "A half of the cone on LIGGGHTS"): the quarter's error is the same on LAMMPS 2021, LAMMPS 2025 and
-        # LIGGGHTS; a half was measured on one engine.
+        # and "A half of the cone on LIGGGHTS"): the quarter's error is the same on LAMMPS
+        # 2021, LAMMPS 2025 and LIGGGHTS; a half was measured on one engine.
         if not plan.mirrors:
             return []
         if len(plan.mirrors) == 1 and self.HALF_MEASURED:
