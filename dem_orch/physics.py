@@ -272,10 +272,10 @@ def mirror_sjkr_energy_density(k_pair: float) -> float:
 def mirror_epsd2_rolling_input(mu_roll_pair: float) -> float:
     """LIGGGHTS ``epsd2`` coefficientRollingFriction of the plane contact: its torque cap
     μ_roll·|F_n|·R* is the pair's at R* = R/2 and the plane's at R* = R, so it halves. The
-    spring, k_t·R*², the engine derives from the tangential stiffness: a rigid plane's is
-    four times what the image's rotation gives the pair (twice its k_t at R*², against the
-    pair's k_t·R²/4 turned twice as far), the stiffness a grain meets on the steel; the
-    torque reaches the same cap in a quarter of the rotation."""
+    spring, k_t·R*², the engine derives from the tangential stiffness: on a rigid plane it
+    is four times the pair's (twice the pair's k_t times R², against the pair's k_t·R²/4
+    turned twice as far by the image's opposite spin), the stiffness a grain meets on the
+    steel; the torque reaches the same cap in a quarter of the rotation."""
     return 0.5 * mu_roll_pair
 
 

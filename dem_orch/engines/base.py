@@ -192,6 +192,7 @@ class EngineTemplate(ABC):
     #: how a half (``--sector 180``) of B1 at real sizes compared with the whole cone on
     #: this engine, where it was measured and held within the seed scatter
     HALF_MEASURED: ClassVar[str] = ""
+
     alternative: ClassVar[str] = ""
     #: the grain–grain rolling laws (``case.ROLLING_LAWS``) this engine's decks can express
     ROLLING_LAWS: ClassVar[frozenset] = frozenset({"relative"})

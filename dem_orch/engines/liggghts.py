@@ -340,10 +340,10 @@ class LiggghtsTemplate(EngineTemplate):
         return (meshes,)
 
     def wall_files(self, plan, model, cache: Path | None = None) -> dict[str, Path]:
-        """Every wall's mesh (ASCII STL, m) by name, cut to the plan's sector (a mirror plane is
-        a primitive wall, no mesh), each checked by ``meshes.check_stl``
-        against its analytic area and bounding box, cached ones included: a mesh edited or
-        corrupted in the cache is refused (InputError) before an engine runs."""
+        """Every wall's mesh (ASCII STL, m) by name, cut to the plan's sector (a mirror plane
+        is a primitive wall, no mesh), each checked by ``meshes.check_stl`` against its
+        analytic area and bounding box, cached ones included: a mesh edited or corrupted in
+        the cache is refused (InputError) before an engine runs."""
         return meshes.wall_meshes({w.name: cut_to_sector(w.shape, plan.mirrors)
                                    for w in plan.walls if w.shape.kind != "mirror"},
                                   model.case.fidelity.mesh_size,
