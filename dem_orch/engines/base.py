@@ -172,26 +172,28 @@ class EngineTemplate(ABC):
         """What this build does to a plan it runs that the results do not show: one line
         each, told before the engine starts."""
         # Measured, not derived (docs/speed.md, "The quarter on every build at real sizes"
-        # and "A half of the cone on LIGGGHTS"): the quarter's error is the same on LAMMPS
-        # 2021, LAMMPS 2025 and LIGGGHTS; a half was measured on one engine.
+        # and "A half of the cone on LIGGGHTS and on LAMMPS 2021"): the quarter's error is
+        # the same on LAMMPS 2021, LAMMPS 2025 and LIGGGHTS; a half was measured on two.
         if not plan.mirrors:
             return []
-        if len(plan.mirrors) == 1 and self.HALF_MEASURED:
+        half = self.half_measured(profile)
+        if len(plan.mirrors) == 1 and half:
             return [f"a half's slump flow came out within its seed scatter of the whole "
-                    f"cone's on this engine ({self.HALF_MEASURED}); other mixes were not "
+                    f"cone's on this build ({half}); other mixes were not "
                     "measured: for a final answer on one, run the whole cone once beside it "
                     "(--sector 360)"]
         measured = ("B1: 4.6–7.2 mm long at real sizes on LAMMPS 2021, LAMMPS 2025 and "
                     "LIGGGHTS, its heap running ahead along the mirror planes")
         if len(plan.mirrors) == 1:
-            measured = f"a half was not measured on this engine; a quarter's {measured}"
+            measured = f"a half was not measured on this build; a quarter's {measured}"
         return ["a sector's slump flow comes out within about 7 mm of the whole cone's, not "
                 f"within its seed scatter ({measured}): for a final answer, run the whole "
                 "cone (--sector 360)"]
 
-    #: how a half (``--sector 180``) of B1 at real sizes compared with the whole cone on
-    #: this engine, where it was measured and held within the seed scatter
-    HALF_MEASURED: ClassVar[str] = ""
+    def half_measured(self, profile: EngineProfile) -> str:
+        """How a half (``--sector 180``) of B1 at real sizes compared with the whole cone on
+        this build, where it was measured and held within the seed scatter; "" where not."""
+        return ""
 
     alternative: ClassVar[str] = ""
     #: the grain–grain rolling laws (``case.ROLLING_LAWS``) this engine's decks can express

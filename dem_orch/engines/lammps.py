@@ -23,6 +23,8 @@ DUMP_FORMAT = "%.7g"
 #: the busiest rank's grains over the mean above which a sector run's cut moves; the whole
 #: cone, cut at its axis, runs with its ranks' Pair times 1.5–1.7 % apart
 BALANCE_THRESHOLD = 1.05
+#: the build (its profile key's start) a half of the cone was measured on against the whole
+HALF_MEASURED_ON = "lammps-20210929"
 #: cut adjustments per rebalance: each bisects the cut's range, so ten place it within
 #: 1/1024 of the box, finer than a grain at every scale
 BALANCE_ITERATIONS = 10
@@ -150,6 +152,14 @@ class LammpsTemplate(EngineTemplate):
         c = model.case
         return contacts(c.mix, c.glass, c.steel, c.fidelity, model.psd, c.profile,
                         damping_input)
+
+    def half_measured(self, profile) -> str:
+        # Measured on the Debian build only (docs/speed.md, "A half of the cone on LIGGGHTS
+        # and on LAMMPS 2021").
+        if not profile.key.startswith(HALF_MEASURED_ON):
+            return ""
+        return ("B1 at real sizes, 3 seeds against 5 whole cones: slump flow +0.9 mm, the "
+                "curve within 3.4 mm; the slump +3.3 mm, 1.9 standard errors")
 
     def supports_rolling(self, law, profile) -> None:
         if law == "own-spin" and "python/invoke" not in profile.styles.get("fix", ()):

@@ -313,8 +313,10 @@ class LiggghtsTemplate(EngineTemplate):
     SHAPES = frozenset({"plate", "frustum", "bars", "vfunnel", "tube", "gate", "panel",
                         "ubox", "mirror"})
     MOVING_SHAPES = SHAPES - {"mirror"}
-    HALF_MEASURED = ("B1 at real sizes, 4 seeds against 3 whole cones: slump +0.2 mm, "
-                     "slump flow −1.0 mm, the curve within 3.6 mm")
+
+    def half_measured(self, profile) -> str:
+        return ("B1 at real sizes, 4 seeds against 3 whole cones: slump +0.2 mm, slump flow "
+                "−1.0 mm, the curve within 3.6 mm")
 
     def supports(self, plan, profile) -> None:
         if not profile.capabilities.mesh_walls:

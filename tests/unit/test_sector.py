@@ -189,12 +189,12 @@ def test_a_sector_run_is_told_how_far_its_slump_flow_is_from_the_whole_cones(bui
     assert "7 mm" in line and "--sector 360" in line and "along the mirror planes" in line
     whole = replace(_case(360.0), profile=prof)
     assert whole.template.cautions(whole.scene.plan(whole.resolve()), prof) == []
-    # A half was measured against the whole cone on LIGGGHTS only.
+    # A half was measured against the whole cone on LIGGGHTS and on LAMMPS 2021.
     half = replace(_case(180.0), profile=prof)
     (line,) = half.template.cautions(half.scene.plan(half.resolve()), prof)
     assert "--sector 360" in line
-    assert ("within its seed scatter of the whole cone's" in line) == (build == "liggghts")
-    assert ("a half was not measured" in line) == (build != "liggghts")
+    assert ("within its seed scatter of the whole cone's" in line) == (build != "2025")
+    assert ("a half was not measured" in line) == (build == "2025")
 
 
 def test_the_whole_deck_has_no_mirror_and_keeps_the_engines_own_cut():
