@@ -197,6 +197,16 @@ class Packing:
         """Each grain's class of ``psd`` (0-based index of the nearest diameter)."""
         return class_of(self.radii, self.psd)
 
+    def class_types(self) -> tuple[list[int], np.ndarray]:
+        """The size classes this packing holds (indices into its distribution, smallest
+        first) and each grain's atom type, 1 for the first of them: one type per class held,
+        numbered from 1, as both engines number atom types (LIGGGHTS refuses a granular run
+        whose types do not start at 1, which a fill without a grain of the smallest class
+        would otherwise make)."""
+        classes = self.size_classes()
+        present = sorted(set(int(c) for c in classes))
+        return present, np.searchsorted(present, classes) + 1
+
     def lammps_data(self, density: float, lo: tuple, hi: tuple, types: int = 1,
                     grain_types: np.ndarray | None = None) -> str:
         """A LAMMPS ``atom_style sphere`` data file in the box ``lo``–``hi`` (m); LIGGGHTS'

@@ -169,6 +169,25 @@ def hertz_damping_coefficient(restitution: float, e_eff: float, r_eff: float,
     return 2 * math.sqrt(5 / 6) * abs(tsuji_beta(restitution)) * math.sqrt(s_n * m_eff)
 
 
+def viscoelastic_damping_scale(r_eff: float, m_eff: float, r_ref: float, m_ref: float
+                               ) -> float:
+    """The factor on a LAMMPS ``damping viscoelastic`` input η₀ (1/(m·s)) that gives a Hertz
+    pair of R* = ``r_eff`` (m) and m* = ``m_eff`` (kg) the rebound of the pair of ``r_ref``
+    and ``m_ref`` it was calibrated on, at the same impact speed and modulus.
+
+    That model's damping force is η₀·m*·a·v_n, a = √(R*δ) the contact radius. Scaled by the
+    Hertz overlap δ* = (m*v²/(E*√R*))^(2/5) and the time δ*/v, the normal equation keeps one
+    number, η₀·R*^(1/5)·m*^(3/5)·E*^(−3/5)·v^(1/5), that sets the rebound: a fixed η₀ damps a
+    pair of equal spheres as R², so one input calibrated at the mean grain gives the smallest
+    grains a rebound near 0.8 and the largest one near 0.1 where the study measured 0.25."""
+    return (r_ref / r_eff) ** 0.2 * (m_ref / m_eff) ** 0.6
+
+
+#: LAMMPS damping models whose rebound at one input changes with the pair's size, and the
+#: factor (R*, m*, R*_ref, m*_ref) on the input that keeps a pair at the reference's rebound
+SIZE_DEPENDENT_DAMPING = {"viscoelastic": viscoelastic_damping_scale}
+
+
 # --- wall and rolling inputs -----------------------------------------------------------
 
 def wall_modulus_input(e_eff_target: float, poisson: float, formula: str) -> float:

@@ -108,6 +108,45 @@ def mirror_contact(pp: Contact, mix: Mix, wall_modulus: str, law: str) -> Contac
                    e_eff=e_eff)
 
 
+@dataclass(frozen=True)
+class ClassContacts:
+    """The contacts of a deck whose damping depends on the pair's size, one per size class
+    held: ``types`` the atom types (1, 2, …), ``pp[a][b]`` between the grains of types a + 1
+    and b + 1, ``pw[a]`` and ``pm[a]`` of a grain of type a + 1 on a wall and on a mirror
+    plane. Only the damping input differs from the reference contacts."""
+
+    types: tuple[int, ...]
+    pp: tuple[tuple[Contact, ...], ...]
+    pw: tuple[Contact, ...]
+    pm: tuple[Contact, ...]
+
+
+def class_contacts(pair: dict[str, Contact], radii: list[float], r_ref: float,
+                   mix: Mix, wall_modulus: str, wall_law: str) -> ClassContacts | None:
+    """Each size class's contacts (``radii``, m, smallest first) from the reference ones
+    ``pair``, calibrated on two grains of radius ``r_ref`` (pp) and one on the plate (pw):
+    None where the damping model's rebound does not depend on size (Tsuji's), else every
+    pair's damping input scaled so that it rebounds as the calibrated pair does
+    (``physics.SIZE_DEPENDENT_DAMPING``). A mirror plane's contact is its class's own pair's."""
+    scale = ph.SIZE_DEPENDENT_DAMPING.get(pair["pp"].damping)
+    if scale is None:
+        return None
+    # Masses of one density: m ∝ R³, and m* = m_a·m_b/(m_a + m_b) keeps the proportion.
+    mass = [r ** 3 for r in radii]
+    m_ref = r_ref ** 3
+
+    def at(kind, r_eff, m_eff, r0, m0):
+        c = pair[kind]
+        return replace(c, damping_input=c.damping_input * scale(r_eff, m_eff, r0, m0))
+
+    pp = tuple(tuple(at("pp", ph.effective_radius(ra, rb), ph.effective_mass(ma, mb),
+                        r_ref / 2, m_ref / 2) for rb, mb in zip(radii, mass))
+               for ra, ma in zip(radii, mass))
+    pw = tuple(at("pw", r, m, r_ref, m_ref) for r, m in zip(radii, mass))
+    pm = tuple(mirror_contact(pp[a][a], mix, wall_modulus, wall_law) for a in range(len(radii)))
+    return ClassContacts(tuple(range(1, len(radii) + 1)), pp, pw, pm)
+
+
 def render_collision(kind: str, contact: Contact, radius: float, density: float,
                      speed: float, dt_fraction: float, shear_modulus: float,
                      poisson: float) -> Deck:
@@ -158,8 +197,8 @@ class LammpsTemplate(EngineTemplate):
         # and on LAMMPS 2021").
         if not profile.key.startswith(HALF_MEASURED_ON):
             return ""
-        return ("B1 at real sizes, 3 seeds against 5 whole cones: slump flow +0.9 mm, the "
-                "curve within 3.4 mm; the slump +3.3 mm, 1.9 standard errors")
+        return ("B1 at real sizes, 6 seeds against 5 whole cones: slump flow −0.1 mm, the "
+                "curve within 2.3 mm; the slump +2.6 mm, 2.4 standard errors")
 
     def supports_rolling(self, law, profile) -> None:
         if law == "own-spin" and "python/invoke" not in profile.styles.get("fix", ()):
@@ -182,6 +221,13 @@ class LammpsTemplate(EngineTemplate):
             own_spin = {"mu_r": model.case.mix.mu_r_pp, "inertia": ph.SPHERE_INERTIA}
         ctx = deck_context(plan, model, pp, pair["pw"], resume)
         ctx["pm"] = pair["pm"]
+        present, kinds = plan.packing.class_types()
+        cap = model.case.profile.capabilities
+        classes = class_contacts({**pair, "pp": pp},
+                                 [plan.packing.psd.diameters[k] / 2 for k in present],
+                                 model.psd.d_mean_volume / 2, model.case.mix,
+                                 cap.wall_modulus, cap.wall_cohesion)
+        ctx["classes"] = classes
         ctx["num"]["balance"] = ({"every": model.check_every,
                                   "threshold": BALANCE_THRESHOLD,
                                   "iterations": BALANCE_ITERATIONS} if plan.mirrors else None)
@@ -191,7 +237,8 @@ class LammpsTemplate(EngineTemplate):
         ctx["dump_format"] = DUMP_FORMAT
         lo, hi = plan.box
         density = model.case.glass.density
-        files = {"packing.data": plan.packing.lammps_data(density, lo, hi)}
+        types, grain_types = (len(classes.types), kinds) if classes else (1, None)
+        files = {"packing.data": plan.packing.lammps_data(density, lo, hi, types, grain_types)}
         text = self.environment().get_template(f"{plan.script}.in.j2").render(ctx)
         return Deck(f"{plan.script}.in", text, files, deck_meta(plan, model, density))
 

@@ -72,7 +72,7 @@ COHESION = "sjkr"
 TANGENTIAL_REDUCE = True
 ROLLING = "epsd2"
 #: atom types of the two-body decks: the grains and the walls (the walls' material, not
-#: atoms); a scene's deck has one grain type per size class it holds (:func:`grain_types`)
+#: atoms); a scene's deck has one grain type per size class it holds (``Packing.class_types``)
 TYPES = {"glass": 1, "steel": 2}
 
 #: the engine's log file in a run directory (LIGGGHTS' own default name)
@@ -222,16 +222,6 @@ def material_tables(pp: Contact, pw: Contact, k_pp: list[list[float]] | None = N
                                            lambda w, a: k_wall[w][a])}
 
 
-def grain_types(packing) -> tuple[list[int], np.ndarray]:
-    """The size classes a packing holds (indices into its distribution, smallest first) and
-    each grain's atom type, 1 for the first of them: LIGGGHTS refuses a granular run whose
-    atom types do not start at 1 ("Atom types must start from 1"), which a fill without a
-    grain of the smallest class would otherwise make."""
-    classes = packing.size_classes()
-    present = sorted(set(int(c) for c in classes))
-    return present, np.searchsorted(present, classes) + 1
-
-
 def sector_box(plan) -> tuple[tuple, tuple]:
     """The deck's box (m): the plan's, except that a sector's reaches as far behind its x
     plane as it must for its middle, where 3.8.0 cuts the ranks (it has no balance command),
@@ -360,7 +350,7 @@ class LiggghtsTemplate(EngineTemplate):
         names = {name: f"{WALL_PREFIX}{name}.stl" for name in paths}
         density = model.case.glass.density
         lo, hi = sector_box(plan)
-        present, kinds = grain_types(plan.packing)
+        present, kinds = plan.packing.class_types()
         types = {"glass": 1, "steel": len(present) + 1}
         if plan.mirrors:
             types["mirror"] = len(present) + 2

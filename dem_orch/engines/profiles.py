@@ -14,6 +14,7 @@ from datetime import date, datetime
 from pathlib import Path
 
 from ..errors import EngineNotFound, InputError
+from ..physics import SIZE_DEPENDENT_DAMPING
 from ..paths import ROOT
 
 
@@ -38,9 +39,11 @@ class Capabilities:
     def summary(self) -> str:
         """One line on how this build's decks model a contact: its damping and its walls."""
         cap = {"net": "μ·|F_n|", "net+2pulloff": "μ·|F_n + 2F_pulloff|"}
-        return (f"{self.damping} damping; {self.wall_cohesion.upper()} walls, friction and "
-                f"rolling capped at {cap[self.wall_friction_load]} (grain contacts: "
-                f"{cap['net+2pulloff']})")
+        per_class = (" (its input per pair of size classes)"
+                     if self.damping in SIZE_DEPENDENT_DAMPING else "")
+        return (f"{self.damping} damping{per_class}; {self.wall_cohesion.upper()} walls, "
+                f"friction and rolling capped at {cap[self.wall_friction_load]} (grain "
+                f"contacts: {cap['net+2pulloff']})")
 
 
 @dataclass(frozen=True)

@@ -81,3 +81,37 @@ def test_the_one_rank_environment_leaves_the_collision_unchanged(first_lammps, m
     with_settings = measure_restitution(first_lammps, "pp", c, cond)
     monkeypatch.setattr(profiles, "SINGLETON_ENV", {})
     assert measure_restitution(first_lammps, "pp", c, cond) == with_settings
+
+
+#: how far the smallest or largest grain's rebound may fall from the measured one at the
+#: deck's own inputs: JKR's adhesion takes more of a small grain's rebound under any damping
+#: (on LAMMPS 2021, whose Tsuji damping does not depend on size, B1's 6 mm grain pair at
+#: `default` rebounds at 0.226 against 0.249)
+CLASS_REBOUND = 0.04
+
+
+@pytest.mark.parametrize("kind", ["pp", "pw"])
+def test_the_smallest_and_largest_grains_rebound_as_measured(lammps_profile, make_case,
+                                                             kind):
+    """The deck's contacts of the smallest and the largest size class (each class with
+    itself, and on the steel) at the calibration's speed. Without a damping input per class
+    LAMMPS 2025's viscoelastic damping rebounds the 6 mm pair at 0.82 and the 20 mm one at
+    0.08 (B1, `default`)."""
+    case = make_case(lammps_profile, preset="default")
+    model = case.resolve()
+    cond = calibration_conditions(case, model)
+    pair = case.template.contacts(model, {k: v["input"] for k, v in
+                                          calibrate_case(case, model).items()})
+    psd = model.psd
+    radii = [psd.d_min / 2, psd.d_max / 2]
+    cap = lammps_profile.capabilities
+    classes = lammps.class_contacts(pair, radii, psd.d_mean_volume / 2, case.mix,
+                                    cap.wall_modulus, cap.wall_cohesion)
+    target = case.mix.e_pp if kind == "pp" else case.mix.e_pw
+    for k, r in enumerate(radii):
+        if classes is None:
+            c = pair[kind]
+        else:
+            c = classes.pp[k][k] if kind == "pp" else classes.pw[k]
+        e = measure_restitution(lammps_profile, kind, c, replace(cond, radius=r))
+        assert e == pytest.approx(target, abs=CLASS_REBOUND), (kind, r)

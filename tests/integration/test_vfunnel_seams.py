@@ -17,8 +17,8 @@ size scale 2) may stay on the walls. Its pull-off force on the steel, the study'
 (5.2 mN for B1), is twice its weight (2.8 mN), and since each size class coheres with its own
 pull-off force a single adhesive contact holds it on a wall face; with one energy density for
 all classes (0.38 times that force for this class) it took two contacts, in a concave corner.
-LAMMPS (DMT walls, sds rolling) lets it slide. Such a grain must be at rest and touching a
-wall, not floating off one."""
+LAMMPS (DMT walls on 2021, JKR on 2025; sds rolling) lets it slide. Such a grain must be at
+rest and touching a wall, not floating off one."""
 
 import math
 
@@ -33,6 +33,7 @@ from dem_orch.execute import run_engine
 from dem_orch.fidelity import load_preset
 from dem_orch.mixes import load_materials, load_mix, load_psd
 from dem_orch.packing import Packing, SlotColumn
+from dem_orch.run import calibrate_case
 from dem_orch.scenes import load_scene
 from dem_orch.scenes.base import End, Plan, Stage, StrikeOff
 
@@ -40,8 +41,6 @@ pytestmark = pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarn
 
 ENGINES = [pytest.param("lammps", marks=pytest.mark.engine("lammps")),
            pytest.param("liggghts", marks=pytest.mark.engine("liggghts"))]
-#: damping inputs near the calibrated ones of B1 (the seams do not depend on them)
-DAMPING = {"pp": 0.12, "pw": 0.2}
 #: frames every 5 ms: a grain crossing a seam at 0.5 m/s moves 2.5 mm between two
 DUMP_INTERVAL = 0.005
 #: the gate closed this long (s): every grain has reached it and come to rest
@@ -135,7 +134,10 @@ def seam_run(engine, seam, size, tmp_path_factory):
                                                sink=sink))),
                 t0_stage="fill", dump_columns=COLUMNS, lost_limit=None,
                 script=scene.script)
-    deck = c.template.render(plan, model, DAMPING)
+    # The build's own calibrated damping: an input means another thing under each damping
+    # model (LAMMPS 2025's viscoelastic input of 0.2 would leave the grain bouncing).
+    damping = {k: v["input"] for k, v in calibrate_case(c, model).items()}
+    deck = c.template.render(plan, model, damping)
     path = deck.write(directory)
     text, _ = run_engine(c.profile, path, timeout=600)
     steps = {}

@@ -91,3 +91,53 @@ def test_tangential_damping_ratio_from_mindlin_and_hertz_stiffness():
     e_eff, g_eff = ph.effective_modulus(e, 0.25), ph.effective_shear_modulus(e, 0.25)
     # √(S_t/S_n) = √(8G*/(2E*)) = √(2(1−ν)/(2−ν)) for like bodies.
     assert ph.tangential_damping_ratio(e_eff, g_eff) == pytest.approx(math.sqrt(1.5 / 1.75))
+
+
+def _viscoelastic_rebound(eta0, r_eff, m_eff, e_eff, speed):
+    """The rebound (over the approach speed) of a Hertz pair under LAMMPS' viscoelastic
+    damping, m*·δ'' = −(4/3)E*·√R*·δ^(3/2) − η₀·m*·√(R*δ)·δ', integrated until it parts."""
+    from scipy.integrate import solve_ivp
+
+    def rhs(_, y):
+        d, v = max(y[0], 0.0), y[1]
+        return [v, -(4 / 3) * e_eff * math.sqrt(r_eff) * d ** 1.5 / m_eff
+                - eta0 * math.sqrt(r_eff * d) * v]
+
+    def parted(_, y):
+        return y[0]
+    parted.terminal, parted.direction = True, -1
+    t_h = ph.hertz_contact_time(m_eff, r_eff, e_eff, speed)
+    sol = solve_ivp(rhs, (0, 10 * t_h), [1e-12 * r_eff, speed], events=parted,
+                    rtol=1e-10, atol=1e-14 * r_eff)
+    return -sol.y_events[0][0][1] / speed
+
+
+def test_viscoelastic_scale_gives_every_grain_pair_the_reference_rebound():
+    """The reference pair (7.8 mm glass spheres at 0.5 m/s) rebounds at about the study's
+    0.25; the 3 and 10 mm pairs at the same input rebound far from it, at the scaled input
+    as the reference does, whatever the speed."""
+    e_eff = ph.effective_modulus(ph.youngs_modulus(1e7, 0.25), 0.25)
+
+    def pair(r):
+        m = ph.sphere_mass(r, 2530.0)
+        return ph.effective_radius(r, r), ph.effective_mass(m, m)
+    r0, m0 = pair(7.8e-3)
+    eta0 = 3.0e6
+    for speed in (0.25, 0.5, 1.0):
+        ref = _viscoelastic_rebound(eta0, r0, m0, e_eff, speed)
+        assert 0.15 < ref < 0.4
+        for r in (3e-3, 10e-3):
+            r_eff, m_eff = pair(r)
+            raw = _viscoelastic_rebound(eta0, r_eff, m_eff, e_eff, speed)
+            scaled = _viscoelastic_rebound(
+                eta0 * ph.viscoelastic_damping_scale(r_eff, m_eff, r0, m0), r_eff, m_eff,
+                e_eff, speed)
+            assert abs(raw - ref) > 0.1
+            assert scaled == pytest.approx(ref, abs=1e-4)
+
+
+def test_viscoelastic_scale_of_equal_spheres_goes_as_the_inverse_square_of_the_radius():
+    m = ph.sphere_mass(1.0, 2530.0)
+    assert ph.viscoelastic_damping_scale(0.5 * 0.5, m * 0.125 / 2, 0.5, m / 2) == \
+        pytest.approx(4.0)
+    assert ph.viscoelastic_damping_scale(0.5, m / 2, 0.5, m / 2) == 1.0

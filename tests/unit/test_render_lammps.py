@@ -121,10 +121,101 @@ def test_contact_lines_carry_every_number_of_the_contacts(build):
     assert pair["pp"].damping_input == DAMPING["pp"]
     assert pair["pw"].damping_input == DAMPING["pw"]
     text = c.template.render(plan, model, DAMPING).text
+    coeffs = lines_starting(text, "pair_coeff")
+    walls = [line for line in text.splitlines() if " wall/gran" in line]
+    assert coeffs and walls
+    # Every number but the damping input (per size class on 2025: the next test) is the
+    # reference contact's.
+    for line in coeffs:
+        types = " ".join(line.split()[1:3])
+        assert _without_damping(line) == _without_damping(
+            f"pair_coeff {types} {_model_string(pair['pp'])}")
+    for line in walls:
+        assert _without_damping(f"granular {_model_string(pair['pw'])} ") in \
+            _without_damping(line)
+
+
+def _without_damping(line):
+    """A contact line, single-spaced, with its damping input (the second number after the
+    cohesion law's name) blanked."""
+    words = line.split()
+    for k, w in enumerate(words):
+        if w in ("jkr", "dmt", "hertz/material"):
+            words[k + 2] = "η"
+    return " ".join(words)
+
+
+def test_the_2021_build_gives_every_grain_one_contact():
+    """Tsuji's damping gives a Hertz pair one rebound whatever its size: one contact for
+    every pair, the walls' fixes on every grain."""
+    c, model, plan = setup()
+    pair = c.template.contacts(model, DAMPING)
+    text = c.template.render(plan, model, DAMPING).text
     assert lines_starting(text, "pair_coeff") == [
         f"pair_coeff      * * {_model_string(pair['pp'])}"]
     walls = [line for line in text.splitlines() if " wall/gran" in line]
-    assert walls and all(f"granular {_model_string(pair['pw'])} " in line for line in walls)
+    assert all(line.split()[2] == "all" and f"granular {_model_string(pair['pw'])} " in line
+               for line in walls)
+    assert "group " not in text and "1 atom types" in plan.packing.lammps_data(1, *plan.box)
+
+
+def _inputs_by_pair(text):
+    return {(int(w[1]), int(w[2])): float(w[w.index("jkr") + 2])
+            for w in (line.split() for line in lines_starting(text, "pair_coeff"))}
+
+
+def test_the_2025_build_damps_each_pair_of_size_classes_to_the_measured_rebound():
+    """Viscoelastic damping at one input damps a pair of equal grains as R²: every pair of
+    the size classes held gets the calibrated input scaled to its own R* and m*
+    (``physics.viscoelastic_damping_scale``), and every wall fix one per class."""
+    c, model, plan = setup(prof=profile(**NEW_BUILD))
+    text = c.template.render(plan, model, DAMPING).text
+    present, kinds = plan.packing.class_types()
+    radii = [plan.packing.psd.diameters[k] / 2 for k in present]
+    r_ref = model.psd.d_mean_volume / 2
+    n = len(present)
+    assert n > 2
+    got = _inputs_by_pair(text)
+    assert set(got) == {(a, b) for a in range(1, n + 1) for b in range(a, n + 1)}
+    for (a, b), x in got.items():
+        ra, rb = radii[a - 1], radii[b - 1]
+        scale = ph.viscoelastic_damping_scale(ph.effective_radius(ra, rb),
+                                              ph.effective_mass(ra ** 3, rb ** 3),
+                                              r_ref / 2, r_ref ** 3 / 2)
+        assert x == pytest.approx(DAMPING["pp"] * scale, rel=1e-9), (a, b)
+    # The smallest pairs damped most, the largest least, the reference size between.
+    assert got[(1, 1)] > DAMPING["pp"] > got[(n, n)]
+    for k in range(1, n + 1):
+        assert f"group           c{k} type {k}" in text
+    for w in plan.walls_at(plan.stages[0].name):
+        fixes = [line.split() for line in text.splitlines()
+                 if re.match(rf"fix\s+{w.name}(_\d+)?_c\d+ ", line)]
+        assert sorted({f[2] for f in fixes}) == sorted(f"c{k}" for k in range(1, n + 1)), w.name
+        for f in fixes:
+            k = int(f[2][1:])
+            scale = ph.viscoelastic_damping_scale(radii[k - 1], radii[k - 1] ** 3, r_ref,
+                                                  r_ref ** 3)
+            assert float(f[f.index("jkr") + 2]) == pytest.approx(DAMPING["pw"] * scale,
+                                                                 rel=1e-9)
+    # Each grain's atom type is its class's.
+    data = c.template.render(plan, model, DAMPING).files["packing.data"]
+    assert f"{n} atom types" in data
+    atoms = data.split("Atoms # sphere")[1].split()
+    assert [int(t) for t in atoms[1::7]] == list(kinds)
+
+
+def test_the_2025_build_removes_every_class_fix_of_a_wall_and_resumes_with_them():
+    c, model, plan = setup(prof=profile(**NEW_BUILD))
+    text = c.template.render(plan, model, DAMPING).text
+    fixed = {line.split()[1] for line in lines_starting(text, "fix ") if " wall/gran" in line}
+    unfixed = {line.split()[1] for line in lines_starting(text, "unfix")}
+    removed = {w.name for s in plan.stages for w in plan.removed_at_start(s.name)}
+    assert removed
+    assert {f for f in fixed if f.split("_c")[0].rsplit("_", 1)[0] in removed
+            or f.split("_c")[0] in removed} <= unfixed
+    resumed = c.template.render(plan, model, DAMPING, lift_resume()).text
+    assert _inputs_by_pair(resumed) == _inputs_by_pair(text)
+    assert all(" cutoff " in line for line in lines_starting(resumed, "pair_coeff"))
 
 
 def test_cohesion_only_when_the_mix_has_surface_energy():

@@ -142,7 +142,7 @@ def test_same_packing_and_meta_as_lammps(render):
     assert [a[:1] + a[2:] for a in lig_atoms] == [a[:1] + a[2:] for a in lmp_atoms]
     assert {a[1] for a in lmp_atoms} == {"1"}
     diameters = c.resolve().psd.diameters
-    present, _ = liggghts.grain_types(_plan("slump_small", 1).packing)
+    present, _ = _plan("slump_small", 1).packing.class_types()
     for a in lig_atoms:
         assert float(a[2]) == pytest.approx(diameters[present[int(a[1]) - 1]], rel=1e-6)
     assert {int(a[1]) for a in lig_atoms} == set(range(1, len(present) + 1))
@@ -192,7 +192,7 @@ def test_materials_come_from_the_contacts(render):
     assert pair == c.template.contacts(model, DAMPING)
     pp, pw = pair["pp"], pair["pw"]
     text = render().text
-    n = len(liggghts.grain_types(_plan("slump_small", 1).packing)[0])
+    n = len(_plan("slump_small", 1).packing.class_types()[0])
     # Grain types 1..n, one a size class, and the steel n + 1: per type pair, row by row.
     for name, grains, wall in (("coefficientRestitution", DAMPING["pp"], DAMPING["pw"]),
                                ("coefficientFriction", pp.mu_s, pw.mu_s),
@@ -215,7 +215,7 @@ def test_every_pair_of_size_classes_gets_the_studys_pulloff_force(render):
     pair = c.template.contacts(model, DAMPING)
     pp, pw = pair["pp"], pair["pw"]
     table = _table(render().text, "cohesionEnergyDensity")
-    present, _ = liggghts.grain_types(_plan("slump_small", 1).packing)
+    present, _ = _plan("slump_small", 1).packing.class_types()
     radii = [model.psd.diameters[k] / 2 for k in present]
     n = len(radii)
     k = np.array([float(v) for v in table[1:]]).reshape(n + 1, n + 1)
@@ -487,11 +487,11 @@ def test_atom_types_start_at_1_whatever_classes_the_fill_holds():
     from dem_orch.packing import Packing
     psd = load_psd()
     one = Packing(np.zeros((3, 3)), np.full(3, psd.diameters[-1] / 2), psd)
-    assert liggghts.grain_types(one)[0] == [len(psd.diameters) - 1]
-    assert list(liggghts.grain_types(one)[1]) == [1, 1, 1]
+    assert one.class_types()[0] == [len(psd.diameters) - 1]
+    assert list(one.class_types()[1]) == [1, 1, 1]
     two = Packing(np.zeros((3, 3)), np.array([psd.diameters[5], psd.diameters[2],
                                               psd.diameters[5]]) / 2, psd)
-    present, kinds = liggghts.grain_types(two)
+    present, kinds = two.class_types()
     assert present == [2, 5] and list(kinds) == [2, 1, 2]
 
 
