@@ -469,9 +469,11 @@ def write_pictures(case: Case, directory: Path, vtk: bool = False,
 
     Times in the series are seconds from t = 0, as in curve.csv; every wall standing from
     t = 0 on is shown, moved by its motion. The wall files are the engine-independent gmsh
-    meshes of ``meshes.wall_meshes``: LIGGGHTS ran with these very files, LAMMPS with
-    analytic regions of the same geometry. ``only_missing`` leaves pictures that exist
-    alone (a finished run asked again). ``planned``: the run's, when it was just run.
+    meshes of ``meshes.wall_meshes``: a whole-apparatus LIGGGHTS run ran with these very
+    files, LAMMPS with analytic regions of the same geometry. A sector run is shown, in both
+    pictures, as the whole heap its analysis measured: each frame unfolded across the mirror
+    planes, inside the whole walls. ``only_missing`` leaves pictures that exist alone (a
+    finished run asked again). ``planned``: the run's, when it was just run.
     """
     snapshot = directory / "snapshot.png"
     pvd = directory / "vtk" / "series.pvd"
@@ -519,7 +521,8 @@ def write_pictures(case: Case, directory: Path, vtk: bool = False,
         tmp = directory / f".vtk.{os.getpid()}.tmp"
         shutil.rmtree(tmp, ignore_errors=True)
         try:
-            write_series([((f.step - step0) * model.dt, f) for f in frames], files, tmp,
+            write_series([((f.step - step0) * model.dt, f.unfolded(plan.mirrors))
+                          for f in frames], files, tmp,
                          wall_offsets=offsets, until={w.name: 0.0 for w in gone})
             shutil.rmtree(pvd.parent, ignore_errors=True)
             tmp.rename(pvd.parent)

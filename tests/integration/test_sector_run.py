@@ -85,3 +85,24 @@ def test_the_snapshot_draws_the_whole_heap_the_analysis_measured(half, monkeypat
     assert len(drawn["frame"]) == 2 * len(final)
     assert (drawn["frame"]["y"] < 0).sum() == len(final)
     assert "180° sector unfolded" in drawn["title"]
+
+
+def test_the_vtk_series_draws_the_whole_heap_too(half, tmp_path):
+    import shutil
+
+    import meshio
+
+    import dem_orch.run as run_module
+    case, m = half
+    run_dir = tmp_path / "run"
+    shutil.copytree(m["run_dir"], run_dir)
+    shutil.rmtree(run_dir / "vtk", ignore_errors=True)
+    run_module.write_pictures(case, run_dir, vtk=True)
+    final = next(iter(read_frames(run_dir / "final.dump")))
+    grains = sorted((run_dir / "vtk").glob("particles_*.vtu"))
+    assert grains
+    last = meshio.read(grains[-1])
+    assert len(last.points) == 2 * len(final)
+    assert (last.points[:, 1] < 0).sum() == len(final)
+    # The mirror plane is no apparatus: no mesh of it.
+    assert not list((run_dir / "vtk").glob("*mirror*"))
