@@ -623,6 +623,28 @@ def _check_stable(frames: list[Frame], plan: Plan, log: Path) -> None:
             raise RunUnstable(f"non-finite positions or velocities at step {f.step}; lower "
                               f"--dt-fraction; log: {log}")
     if plan.lost_limit is not None and n0 - n1 > plan.lost_limit * n0:
+        plate = next((w.shape for w in plan.walls if w.shape.kind == "plate"), None)
+        if plate is not None and off_the_plate(frames, plate.size) >= n0 - n1:
+            raise RunUnstable(f"{n0 - n1} of {n0} grains rolled off the {plate.size:g} m "
+                              f"plate's edge (limit {plan.lost_limit:.0%}): the heap spread "
+                              "past the plate, so its spread is cut short; raise plate_size "
+                              f"in the scene; log: {log}")
         raise RunUnstable(f"{n0 - n1} of {n0} grains left the domain (limit "
                           f"{plan.lost_limit:.0%}); the run is unstable — lower "
                           f"--dt-fraction; log: {log}")
+
+
+def off_the_plate(frames: list[Frame], size: float) -> int:
+    """How many of the grains lost between one frame and the next stood beyond the edge of
+    the square plate of side ``size`` (m) in the earlier frame. The dumps carry no atom
+    IDs, so a loss counts as off the plate as far as that many grains were out there: a
+    grain past the edge leaves the box at its side within a frame or two, where a run blowing
+    up loses grains anywhere."""
+    half = size / 2
+    count = 0
+    for before, after in zip(frames, frames[1:]):
+        lost = len(before) - len(after)
+        if lost > 0:
+            out = int((np.abs(before.positions[:, :2]).max(axis=1) > half).sum())
+            count += min(lost, out)
+    return count

@@ -31,7 +31,9 @@ MATRIX = [
     # refused by the calibration. 2025: stable.
     ("e 0.05", {}, {"e_pp": 0.05, "e_pw": 0.05}, EITHER),
     # Lively grains, frictionless or free-rolling spheres keep moving on a bare plate.
-    ("e 0.95", {}, {"e_pp": 0.95, "e_pw": 0.95}, STILL_MOVING),
+    # 2021: still moving at the cap. 2025, whose viscoelastic rebound rises as the impacts
+    # slow: some grains roll off the plate's edge first (refused, naming the plate).
+    ("e 0.95", {}, {"e_pp": 0.95, "e_pw": 0.95}, EITHER),
     ("mu_s 0", {}, {"mu_s_pp": 0.0, "mu_s_pw": 0.0}, STILL_MOVING),
     ("mu_s 1.0", {}, {"mu_s_pp": 1.0, "mu_s_pw": 1.0}, "stable"),
     ("mu_r 0", {}, {"mu_r_pp": 0.0, "mu_r_pw": 0.0}, STILL_MOVING),

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from dem_orch import physics as ph
+from dem_orch import run as run_module
 from dem_orch import stability as st
 from dem_orch.dumps import Frame
 from dem_orch.errors import InputError, RunUnstable
@@ -69,3 +70,55 @@ def test_energy_watch():
         watch(0.2, 2 * bound)
     with pytest.raises(RunUnstable):
         watch(0.3, float("nan"))
+
+
+# --- lost grains: off the plate's edge, or a run blowing up ------------------------------
+
+def _frames(paths):
+    """Frames of grains along ``paths`` (one list of (x, y) a frame, m); a grain missing
+    from a frame has left the box."""
+    out = []
+    for k, xy in enumerate(paths):
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        n = len(xy)
+        out.append(Frame(100 * k, np.zeros((3, 2)), {
+            "x": xy[:, 0], "y": xy[:, 1], "z": np.full(n, 0.003),
+            "radius": np.full(n, 0.003), "vz": np.zeros(n)}))
+    return out
+
+
+def _plan(size=0.5, limit=0.01):
+    from types import SimpleNamespace
+    from dem_orch.shapes import Plate
+    return SimpleNamespace(lost_limit=limit, walls=(SimpleNamespace(shape=Plate(size)),))
+
+
+def _still(n):
+    return [(0.1 * k / n, 0.0) for k in range(n)]
+
+
+def test_grains_rolling_off_the_plate_edge_are_named_as_such(tmp_path):
+    # 50 grains at rest; two roll out along x past the 0.25 m edge and are gone.
+    rows = [_still(50) + [(0.20, 0.0), (0.0, -0.21)],
+            _still(50) + [(0.26, 0.0), (0.0, -0.255)],
+            _still(50)]
+    frames = _frames(rows)
+    assert run_module.off_the_plate(frames, 0.5) == 2
+    with pytest.raises(RunUnstable) as info:
+        run_module._check_stable(frames, _plan(), tmp_path / "log")
+    assert "rolled off the 0.5 m plate's edge" in str(info.value)
+    assert "raise plate_size" in str(info.value) and "\n" not in str(info.value)
+
+
+def test_grains_lost_from_the_middle_of_the_plate_are_an_unstable_run(tmp_path):
+    # One grain beyond the edge, two lost: not all of the loss is the edge's.
+    rows = [_still(50) + [(0.26, 0.0), (0.0, 0.0)], _still(49)]
+    frames = _frames(rows)
+    with pytest.raises(RunUnstable) as info:
+        run_module._check_stable(frames, _plan(), tmp_path / "log")
+    assert "lower --dt-fraction" in str(info.value)
+
+
+def test_a_loss_within_the_limit_passes(tmp_path):
+    rows = [_still(200) + [(0.26, 0.0)], _still(200)]
+    run_module._check_stable(_frames(rows), _plan(), tmp_path / "log")
