@@ -408,6 +408,7 @@ def _execute(case: Case, directory: Path, resume: bool = True, progress: bool = 
     frames = load_frames(case, directory, log)
     _check_frames(frames, stages, plan, model.dump_every, directory / "frames.dump")
     _check_stable(frames, plan, directory / log)
+    _check_kept(case, plan, text, directory / log)
     # A sector's grains also overlap their images across its planes, as in the whole heap.
     overlap = stability.check_overlaps([f.unfolded(plan.mirrors) for f in frames],
                                        case.fidelity.shear_modulus, case.fidelity.dt_fraction)
@@ -632,6 +633,34 @@ def _check_stable(frames: list[Frame], plan: Plan, log: Path) -> None:
         raise RunUnstable(f"{n0 - n1} of {n0} grains left the domain (limit "
                           f"{plan.lost_limit:.0%}); the run is unstable — lower "
                           f"--dt-fraction; log: {log}")
+
+
+def _check_kept(case: Case, plan: Plan, text: str, log: Path) -> None:
+    """No stage that deletes no grains while it runs (every stage but a drained one) may lose
+    more than the plan's limit of them. The frames start with the t = 0 stage, so they miss
+    a fill blown apart before it: at a timestep too long for its contacts a fill can lose
+    all grains but one, which the strike-off then leaves to be measured. Counted from the
+    engine's thermo rows between each stage's markers, after its own deletions (a
+    strike-off) have run."""
+    if plan.lost_limit is None:
+        return
+    kept = {st.name for st in plan.stages if st.end.rule != "drained"}
+    counts: dict[str, list[float]] = {}
+    stage = None
+    for line in text.splitlines():
+        marker = stage_marker(line)
+        if marker:
+            stage = marker[1] if marker[0] == "start" else None
+            continue
+        row = case.template.thermo_row(line)
+        if row is not None and stage in kept:
+            counts.setdefault(stage, []).append(row[2])
+    for name, atoms in counts.items():
+        lost = atoms[0] - min(atoms)
+        if lost > plan.lost_limit * atoms[0]:
+            raise RunUnstable(f"{lost:.0f} of {atoms[0]:.0f} grains left the domain during "
+                              f"the {name} stage (limit {plan.lost_limit:.0%}); the run is "
+                              f"unstable — lower --dt-fraction; log: {log}")
 
 
 def off_the_plate(frames: list[Frame], size: float) -> int:

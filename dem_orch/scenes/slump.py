@@ -206,6 +206,9 @@ class SlumpScene(Scene):
         slump counts the void and the heap is smaller than the test's."""
         if results.get("fill_complete", True):
             return []
+        if results.get("initial_top") is None:
+            return [f"no grain stood within {1e3 * self.axis_radius:.0f} mm of the axis when "
+                    "the lift started: the cone was empty, so there is no slump to read"]
         top = 1e3 * results["initial_top"]
         return [f"the cone was not full when the lift started (heap top {top:.0f} mm, cone "
                 f"{1e3 * self.cone_height:.0f} mm): the fill arched over the cone's "

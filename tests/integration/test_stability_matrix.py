@@ -71,9 +71,12 @@ def test_extreme_setting_is_stable_or_refused(name, fid, mix, expected, make_cas
 def test_in_run_checks_catch_what_the_preflight_would_have_refused(
         make_case, lammps_profile, tmp_path, monkeypatch):
     # With the pre-flight check switched off, dt = 1.0 T_R reaches the engine. On LAMMPS 2021
-    # (tsuji damping) it blows up and the energy watch must stop it; on 2025 (viscoelastic
-    # damping) it was measured to stay bounded, and then its result must still pass every
-    # stability criterion. Either way no unstable run yields metrics.
+    # (tsuji damping) it blows up and the energy watch must stop it. On 2025 (viscoelastic
+    # damping) it stayed bounded with one damping input; with the smallest grains' input
+    # 6.8 times it, the fill flies apart (421 of 422 grains gone in its first 0.1 s), which
+    # the frames, starting at the lift, do not see: the thermo rows' count must. A result
+    # that stays bounded must still pass every stability criterion. Either way no unstable
+    # run yields metrics.
     monkeypatch.setattr(stability, "MIN_STEPS_PER_CONTACT", 0)
     # The damping is calibrated where a contact is resolved (0.3 T_R): at 1.0 T_R the
     # calibration's own collisions refuse first (LAMMPS 2021: no input rebounds below 0.6;

@@ -122,3 +122,55 @@ def test_grains_lost_from_the_middle_of_the_plate_are_an_unstable_run(tmp_path):
 def test_a_loss_within_the_limit_passes(tmp_path):
     rows = [_still(200) + [(0.26, 0.0)], _still(200)]
     run_module._check_stable(_frames(rows), _plan(), tmp_path / "log")
+
+
+def _staged(*stages):
+    """Engine output: each (name, atom counts) between its stage markers, one thermo row
+    (step, time, atoms, kinetic energy, rms speed) a count."""
+    lines, step = [], 0
+    for name, counts in stages:
+        lines.append(f"DEMORCH_STAGE_START {name} {step}")
+        for n in counts:
+            lines.append(f"{step:10d}   {step * 1e-4:.6g}   {n}   0.01   0.1")
+            step += 100
+        lines.append(f"DEMORCH_STAGE_END {name} {step}")
+    return "\n".join(lines)
+
+
+def _staged_plan(rules, limit=0.01):
+    from types import SimpleNamespace
+    return SimpleNamespace(lost_limit=limit, stages=tuple(
+        SimpleNamespace(name=n, end=SimpleNamespace(rule=r)) for n, r in rules))
+
+
+def _lammps_case():
+    from types import SimpleNamespace
+    from dem_orch.engines import lammps
+    return SimpleNamespace(template=lammps.TEMPLATE)
+
+
+SLUMP_RULES = (("fill", "rest"), ("strike", "time"), ("lift", "rest"))
+
+
+def test_a_fill_blown_apart_before_the_frames_begin_is_an_unstable_run(tmp_path):
+    # LAMMPS 2025 at 1.0 T_R with the pre-flight check off: 421 of 422 grains gone in the
+    # fill's first 0.1 s; the frames, from the lift on, hold the one left.
+    text = _staged(("fill", [422, 422, 1, 1]), ("strike", [1, 1]), ("lift", [1, 1]))
+    with pytest.raises(RunUnstable) as info:
+        run_module._check_kept(_lammps_case(), _staged_plan(SLUMP_RULES), text, tmp_path)
+    assert "421 of 422 grains left the domain during the fill stage" in str(info.value)
+    assert "lower --dt-fraction" in str(info.value)
+
+
+def test_a_strike_off_and_a_drained_stage_delete_grains_by_design(tmp_path):
+    # The strike-off deletes at its stage's start, before the stage's first row; a drained
+    # stage deletes the grains below its sink as it runs.
+    text = _staged(("fill", [422, 422]), ("strike", [380, 380]), ("discharge", [380, 200, 3]))
+    rules = (("fill", "rest"), ("strike", "time"), ("discharge", "drained"))
+    run_module._check_kept(_lammps_case(), _staged_plan(rules), text, tmp_path)
+    # One grain in 422 lost in the fill is within the 1 % limit; five are not.
+    run_module._check_kept(_lammps_case(), _staged_plan(SLUMP_RULES),
+                           _staged(("fill", [422, 421]), ("strike", [380])), tmp_path)
+    with pytest.raises(RunUnstable):
+        run_module._check_kept(_lammps_case(), _staged_plan(SLUMP_RULES),
+                               _staged(("fill", [422, 417]), ("strike", [380])), tmp_path)
