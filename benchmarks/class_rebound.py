@@ -45,9 +45,7 @@ def main() -> None:
         pair = case.template.contacts(model, inputs)
         psd = model.psd
         radii = [psd.d_min / 2, psd.d_mean_volume / 2, psd.d_max / 2]
-        cap = profile.capabilities
-        classes = lammps.class_contacts(pair, radii, psd.d_mean_volume / 2, case.mix,
-                                        cap.wall_modulus, cap.wall_cohesion)
+        classes = lammps.class_contacts(pair, radii, model)
         for kind in ("pp", "pw"):
             for k, r in enumerate(radii):
                 own = pair[kind] if classes is None else (

@@ -636,15 +636,16 @@ def _check_stable(frames: list[Frame], plan: Plan, log: Path) -> None:
 
 
 def _check_kept(case: Case, plan: Plan, text: str, log: Path) -> None:
-    """No stage that deletes no grains while it runs (every stage but a drained one) may lose
-    more than the plan's limit of them. The frames start with the t = 0 stage, so they miss
-    a fill blown apart before it: at a timestep too long for its contacts a fill can lose
-    all grains but one, which the strike-off then leaves to be measured. Counted from the
-    engine's thermo rows between each stage's markers, after its own deletions (a
-    strike-off) have run."""
+    """``_check_stable``'s lost-grain limit for the stages before the t = 0 stage, which the
+    frames do not reach: at a timestep too long for its contacts a fill can lose all grains
+    but one, which the strike-off then leaves to be measured. No such stage that deletes no
+    grains while it runs (every one but a drained stage) may lose more than the plan's limit
+    of them; counted from the engine's thermo rows between each stage's markers, after its
+    own deletions (a strike-off) have run."""
     if plan.lost_limit is None:
         return
-    kept = {st.name for st in plan.stages if st.end.rule != "drained"}
+    before = plan.stages[:plan.index(plan.t0_stage)]
+    kept = {st.name for st in before if st.end.rule != "drained"}
     counts: dict[str, list[float]] = {}
     stage = None
     for line in text.splitlines():

@@ -121,16 +121,18 @@ class ClassContacts:
     pm: tuple[Contact, ...]
 
 
-def class_contacts(pair: dict[str, Contact], radii: list[float], r_ref: float,
-                   mix: Mix, wall_modulus: str, wall_law: str) -> ClassContacts | None:
-    """Each size class's contacts (``radii``, m, smallest first) from the reference ones
-    ``pair``, calibrated on two grains of radius ``r_ref`` (pp) and one on the plate (pw):
-    None where the damping model's rebound does not depend on size (Tsuji's), else every
-    pair's damping input scaled so that it rebounds as the calibrated pair does
+def class_contacts(pair: dict[str, Contact], radii: list[float], model
+                   ) -> ClassContacts | None:
+    """Each size class's contacts (``radii``, m, smallest first) from ``model``'s reference
+    ones ``pair``, calibrated on two of its volume-mean grains (pp) and one on the plate
+    (pw): None where the damping model's rebound does not depend on size (Tsuji's), else
+    every pair's damping input scaled so that it rebounds as the calibrated pair does
     (``physics.SIZE_DEPENDENT_DAMPING``). A mirror plane's contact is its class's own pair's."""
     scale = ph.SIZE_DEPENDENT_DAMPING.get(pair["pp"].damping)
     if scale is None:
         return None
+    r_ref = model.psd.d_mean_volume / 2
+    cap = model.case.profile.capabilities
     # Masses of one density: m ∝ R³, and m* = m_a·m_b/(m_a + m_b) keeps the proportion.
     mass = [r ** 3 for r in radii]
     m_ref = r_ref ** 3
@@ -143,7 +145,8 @@ def class_contacts(pair: dict[str, Contact], radii: list[float], r_ref: float,
                         r_ref / 2, m_ref / 2) for rb, mb in zip(radii, mass))
                for ra, ma in zip(radii, mass))
     pw = tuple(at("pw", r, m, r_ref, m_ref) for r, m in zip(radii, mass))
-    pm = tuple(mirror_contact(pp[a][a], mix, wall_modulus, wall_law) for a in range(len(radii)))
+    pm = tuple(mirror_contact(pp[a][a], model.case.mix, cap.wall_modulus, cap.wall_cohesion)
+               for a in range(len(radii)))
     return ClassContacts(tuple(range(1, len(radii) + 1)), pp, pw, pm)
 
 
@@ -222,11 +225,8 @@ class LammpsTemplate(EngineTemplate):
         ctx = deck_context(plan, model, pp, pair["pw"], resume)
         ctx["pm"] = pair["pm"]
         present, kinds = plan.packing.class_types()
-        cap = model.case.profile.capabilities
         classes = class_contacts({**pair, "pp": pp},
-                                 [plan.packing.psd.diameters[k] / 2 for k in present],
-                                 model.psd.d_mean_volume / 2, model.case.mix,
-                                 cap.wall_modulus, cap.wall_cohesion)
+                                 [plan.packing.psd.diameters[k] / 2 for k in present], model)
         ctx["classes"] = classes
         ctx["num"]["balance"] = ({"every": model.check_every,
                                   "threshold": BALANCE_THRESHOLD,

@@ -104,9 +104,7 @@ def test_the_smallest_and_largest_grains_rebound_as_measured(lammps_profile, mak
                                           calibrate_case(case, model).items()})
     psd = model.psd
     radii = [psd.d_min / 2, psd.d_max / 2]
-    cap = lammps_profile.capabilities
-    classes = lammps.class_contacts(pair, radii, psd.d_mean_volume / 2, case.mix,
-                                    cap.wall_modulus, cap.wall_cohesion)
+    classes = lammps.class_contacts(pair, radii, model)
     target = case.mix.e_pp if kind == "pp" else case.mix.e_pw
     for k, r in enumerate(radii):
         if classes is None:

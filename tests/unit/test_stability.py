@@ -138,9 +138,12 @@ def _staged(*stages):
 
 
 def _staged_plan(rules, limit=0.01):
+    """A plan of stages (name, end rule), its last stage the t = 0 one the frames start at."""
     from types import SimpleNamespace
-    return SimpleNamespace(lost_limit=limit, stages=tuple(
-        SimpleNamespace(name=n, end=SimpleNamespace(rule=r)) for n, r in rules))
+    names = [n for n, _ in rules]
+    return SimpleNamespace(lost_limit=limit, t0_stage=names[-1], index=names.index,
+                           stages=tuple(SimpleNamespace(name=n, end=SimpleNamespace(rule=r))
+                                        for n, r in rules))
 
 
 def _lammps_case():
