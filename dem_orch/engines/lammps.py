@@ -200,8 +200,8 @@ class LammpsTemplate(EngineTemplate):
         # and on LAMMPS 2021").
         if not profile.key.startswith(HALF_MEASURED_ON):
             return ""
-        return ("B1 at real sizes, 6 seeds against 5 whole cones: slump flow −0.1 mm, the "
-                "curve within 2.3 mm; the slump +2.6 mm, 2.4 standard errors")
+        return ("B1 at real sizes, 10 seeds against 8 whole cones: slump flow +0.3 mm, the "
+                "curve within 1.0 mm; the slump +1.8 mm, 2.3 standard errors")
 
     def supports_rolling(self, law, profile) -> None:
         if law == "own-spin" and "python/invoke" not in profile.styles.get("fix", ()):

@@ -60,7 +60,8 @@ class End:
     ``sink`` (m), or at rest as for "rest", whichever comes first; "time": after ``cap``.
     Every stage ends at its ``cap`` (s) at the latest, and a "rest" or "drained" stage that
     reaches its cap did not end by its rule. ``cap_key`` names the scene parameter that sets
-    the cap, for the message that says what to raise.
+    the cap, for the message that says what to raise. ``within``: the container (a union of
+    frusta about the z axis) whose grains alone decide "rest"; empty, every grain does.
 
     Below ``sink`` grains have left the apparatus: a "drained" stage deletes them at each of
     its checks, after the check, so the frame the stage ends on still holds the grains that
@@ -74,6 +75,7 @@ class End:
     speed: float = 0.0
     cap_key: str = ""
     sink: float | None = None
+    within: tuple[Shape, ...] = ()
 
     RULES: ClassVar[tuple[str, ...]] = ("rest", "drained", "time")
 
@@ -88,13 +90,26 @@ class End:
                              "drained stage needs the sink height (m), no other rule takes one")
         if self.sink is not None and not math.isfinite(self.sink):
             raise InputError(f"sink height {self.sink!r} m is out of range; allowed: finite")
+        if self.within and self.rule != "rest":
+            raise InputError(f"stage end rule {self.rule!r} with a container: only a rest "
+                             "rule reads the grains inside one")
+        if any(s.kind != "frustum" for s in self.within):
+            raise InputError("a rest rule's container is made of frusta about the z axis")
 
 
 @dataclass(frozen=True)
 class StrikeOff:
-    """Delete every grain whose centre is above ``level`` (m)."""
+    """Delete every grain whose centre is above ``level`` (m) and, with ``keep`` (a frustum
+    about the z axis reaching up to ``level``), every grain whose centre is outside it: those
+    a fill threw out of its container onto the plate, which the test's standards have cleaned
+    before the mould is lifted."""
 
     level: float
+    keep: Shape | None = None
+
+    def __post_init__(self) -> None:
+        if self.keep is not None and self.keep.kind != "frustum":
+            raise InputError("a strike-off keeps the grains inside a frustum about the z axis")
 
 
 Action = StrikeOff

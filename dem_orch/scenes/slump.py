@@ -154,13 +154,24 @@ class SlumpScene(Scene):
                               removed_after="fill"))
         return tuple(walls)
 
-    def stages(self) -> tuple[Stage, ...]:
-        """Fill until at rest, strike off at the cone's top and settle, lift the cone and run
-        until the heap is at rest; t = 0 is the start of the lift."""
+    def stages(self, psd: SizeDistribution) -> tuple[Stage, ...]:
+        """Fill until the grains in the cone, funnel and collar are at rest, strike off at the
+        cone's top, clean the plate and settle, lift the cone and run until the heap is at
+        rest; t = 0 is the start of the lift. ``psd`` as modelled (it sets the collar).
+
+        A grain the falling fill throws over the collar lands on the plate and rolls: counted
+        in the fill's rest rule, one such grain held a real-size fill up until it rolled off
+        the plate, 0.35 s (60 %) longer than the fills without one. The standards clean the
+        plate around the mould before it is lifted (GB/T 50080, EN 12350-2); so does the
+        strike-off."""
+        column, _ = self.filling_column(psd)
+        container = tuple(Frustum(r0, z0, r1, z1) for z0, z1, r0, r1 in column.sections
+                          if z1 > z0)
+        cone = Frustum(self.r_bottom, 0.0, self.r_top, self.cone_height)
         return (Stage("fill", End("rest", self.fill_max_time, self.fill_min_time,
-                                  self.rest_speed, "[filling] max_time")),
+                                  self.rest_speed, "[filling] max_time", within=container)),
                 Stage("strike", End("time", self.settle_after_strike),
-                      (StrikeOff(self.cone_height),)),
+                      (StrikeOff(self.cone_height, keep=cone),)),
                 Stage("lift", End("rest", self.rest_max_time, self.rest_min_time,
                                   self.rest_speed, "[rest] max_time")))
 
@@ -182,7 +193,7 @@ class SlumpScene(Scene):
         walls = self.walls(psd) + tuple(Wall(f"mirror_{a}", Mirror(a)) for a in mirrors)
         return Plan(box=self.box(column.z_top, psd.d_max, mirrors),
                     packing=place(column, psd, solid, model.case.seed),
-                    walls=walls, stages=self.stages(), t0_stage="lift",
+                    walls=walls, stages=self.stages(psd), t0_stage="lift",
                     dump_columns=DUMP_COLUMNS, lost_limit=LOST_FRACTION_LIMIT,
                     script=self.script)
 

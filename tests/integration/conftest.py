@@ -36,6 +36,24 @@ def first_lammps():
     return probe("lammps", builds[0])
 
 
+def run_plan(case, model, plan, directory: Path) -> tuple[str, dict]:
+    """Render ``plan`` with the build's own calibrated damping (an input means another thing
+    under each damping model), run it in ``directory`` and return the engine's screen text
+    and the stage markers' steps, {("start"|"end", stage): step}."""
+    from dem_orch.engines.base import stage_marker
+    from dem_orch.execute import run_engine
+    from dem_orch.run import calibrate_case
+    damping = {k: v["input"] for k, v in calibrate_case(case, model).items()}
+    path = case.template.render(plan, model, damping).write(directory)
+    text, _ = run_engine(case.profile, path, timeout=600)
+    steps = {}
+    for line in text.splitlines():
+        m = stage_marker(line)
+        if m:
+            steps[(m[0], m[1])] = m[2]
+    return text, steps
+
+
 def _make_case(profile, mix="B1", scene="slump_small", preset="test", seed=1, **fidelity):
     materials = load_materials()
     fid = load_preset(preset)

@@ -27,15 +27,14 @@ import pytest
 
 from dem_orch.case import Case
 from dem_orch.dumps import read_frames
-from dem_orch.engines.base import stage_marker
 from dem_orch.engines.profiles import find_engines, probe
-from dem_orch.execute import run_engine
 from dem_orch.fidelity import load_preset
 from dem_orch.mixes import load_materials, load_mix, load_psd
 from dem_orch.packing import Packing, SlotColumn
-from dem_orch.run import calibrate_case
 from dem_orch.scenes import load_scene
 from dem_orch.scenes.base import End, Plan, Stage, StrikeOff
+
+from conftest import run_plan
 
 pytestmark = pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
 
@@ -134,17 +133,9 @@ def seam_run(engine, seam, size, tmp_path_factory):
                                                sink=sink))),
                 t0_stage="fill", dump_columns=COLUMNS, lost_limit=None,
                 script=scene.script)
-    # The build's own calibrated damping: an input means another thing under each damping
-    # model (LAMMPS 2025's viscoelastic input of 0.2 would leave the grain bouncing).
-    damping = {k: v["input"] for k, v in calibrate_case(c, model).items()}
-    deck = c.template.render(plan, model, damping)
-    path = deck.write(directory)
-    text, _ = run_engine(c.profile, path, timeout=600)
-    steps = {}
-    for line in text.splitlines():
-        m = stage_marker(line)
-        if m:
-            steps[(m[0], m[1])] = m[2]
+    # The build's own calibrated damping: LAMMPS 2025's viscoelastic input of 0.2 would
+    # leave the grain bouncing.
+    text, steps = run_plan(c, model, plan, directory)
     frames = read_frames(directory / "frames.dump")
     final = read_frames(directory / "final.dump")[-1]
     if final.step > frames[-1].step:

@@ -279,8 +279,14 @@ def test_rest_criteria_caps_and_lift_come_from_the_scene():
                     "lift": math.ceil(s.rest_max_time / model.dt)}
     for stage in ("fill", "strike", "lift"):
         assert f"run             $(v_s_{stage}+{caps[stage]}) upto" in text
+    # The fill is at rest when the grains in its container are: the cone, funnel and collar.
+    sections = s.filling_column(model.psd)[0].sections
+    for k, (z0, z1, r0, r1) in enumerate(sections, 1):
+        assert (f"region          rest_fill_{k} cone z 0 0 {g(r0)} {g(r1)} {g(z0)} {g(z1)} "
+                "units box") in text
+    assert "region          rest_fill union 3 rest_fill_1 rest_fill_2 rest_fill_3\n" in text
     assert (f'variable        rest_fill equal "(step-v_s_fill)*dt > {g(s.fill_min_time)} && '
-            f'v_vrms < {g(s.rest_speed)}"') in text
+            f'2*ke(all,rest_fill) < {g(s.rest_speed ** 2)}*mass(all,rest_fill)"') in text
     assert (f'variable        rest_lift equal "(step-v_s_lift)*dt > {g(s.rest_min_time)} && '
             f'v_vrms < {g(s.rest_speed)}"') in text
     for stage in ("fill", "lift"):
@@ -290,7 +296,9 @@ def test_rest_criteria_caps_and_lift_come_from_the_scene():
     v, t = g(s.lift_speed), g(s.lift_duration)
     assert (f'variable        dz_cone equal "{v}*(v_t_cone*(v_t_cone>0)*(v_t_cone<{t})+'
             f'{t}*(v_t_cone>={t}))"') in text
-    assert f"region          above block INF INF INF INF {g(s.cone_height)} INF units box" in text
+    # The strike-off takes what is above the cone's top and what the fill spilled outside it.
+    assert (f"region          above cone z 0 0 {g(s.r_bottom)} {g(s.r_top)} 0 "
+            f"{g(s.cone_height)} side out units box") in text
     assert deck.meta["dt"] == model.dt
     assert deck.meta["simulated_time_cap"] == pytest.approx(sum(caps.values()) * model.dt)
     assert deck.meta["particles_placed"] == len(plan.packing.radii)
@@ -418,8 +426,10 @@ def test_jring_bars_are_one_region_and_wall_fix_each_from_the_scene(name):
     fixes = [line for line in text.splitlines() if "region r_bars_" in line]
     assert fixes == [f"fix             bars_{k} all wall/gran/region granular {pw} "
                      f"region r_bars_{k}" for k in range(1, len(centres) + 1)]
-    # No union region: LAMMPS 2021 blows grains up at one.
-    assert "union" not in text
+    # No wall on a union region: LAMMPS 2021 blows grains up at one. The one union is the
+    # fill's container, which only its rest rule reads.
+    assert [ln.split()[1] for ln in text.splitlines() if " union " in ln] == ["rest_fill"]
+    assert "region rest_fill" not in text
     # The bars stand from the fill to the end: never removed.
     assert "unfix           bars" not in text
     assert text.index("region          r_bars_1 ") < text.index(f"{STAGE_START} fill")

@@ -263,8 +263,9 @@ def test_stages_in_order_funnel_removed_before_the_lift(render):
              f"{STAGE_END} lift", "write_dump", RUN_END]
     at = [text.index(word) for word in order]
     assert at == sorted(at)
-    # The strike-off is at the cone top.
-    assert f"region          above block INF INF INF INF {g(s.cone_height)} INF" in text
+    # The strike-off takes what is above the cone's top and what the fill spilled outside it.
+    assert (f"region          above cone z 0 0 {g(s.r_bottom)} {g(s.r_top)} 0 "
+            f"{g(s.cone_height)} side out units box") in text
     # The cone has no motion before its stage.
     assert text.count("move/mesh") == 1
 
@@ -279,8 +280,14 @@ def test_rest_criteria_and_caps_come_from_the_scene(render):
                     "lift": math.ceil(s.rest_max_time / model.dt)}
     for stage in ("fill", "strike", "lift"):
         assert f"variable        end_{stage} equal v_s_{stage}+{caps[stage]}" in text
+    # The fill is at rest when the grains in its container are: the cone, funnel and collar.
+    sections = s.filling_column(model.psd)[0].sections
+    for k, (z0, z1, r0, r1) in enumerate(sections, 1):
+        assert (f"region          rest_fill_{k} cone z 0 0 {g(r0)} {g(r1)} {g(z0)} {g(z1)} "
+                "units box") in text
+    assert "region          rest_fill union 3 rest_fill_1 rest_fill_2 rest_fill_3\n" in text
     assert (f'variable        rest_fill equal "(step-v_s_fill)*dt > {g(s.fill_min_time)} && '
-            f'v_vrms < {g(s.rest_speed)}"') in text
+            f'2*ke(all,rest_fill) < {g(s.rest_speed ** 2)}*mass(all,rest_fill)"') in text
     assert (f'variable        rest_lift equal "(step-v_s_lift)*dt > {g(s.rest_min_time)} && '
             f'v_vrms < {g(s.rest_speed)}"') in text
     every = model.check_every
