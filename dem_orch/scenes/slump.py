@@ -161,7 +161,7 @@ class SlumpScene(Scene):
 
         A grain the falling fill throws over the collar lands on the plate and rolls: counted
         in the fill's rest rule, one such grain held a real-size fill up until it rolled off
-        the plate, 0.35 s (60 %) longer than the fills without one. The standards clean the
+        the plate, 0.35 s (64 %) longer than the fills without one. The standards clean the
         plate around the mould before it is lifted (GB/T 50080, EN 12350-2); so does the
         strike-off."""
         column, _ = self.filling_column(psd)
