@@ -138,21 +138,21 @@ class SlumpScene(Scene):
     def impact_speed(self) -> float:
         return self.calibration_speed
 
+    def container(self, psd: SizeDistribution) -> tuple[Frustum, ...]:
+        """The cone, the funnel and (where it has height) the collar the grains are filled
+        into, as frusta of the filling column's sections. ``psd`` as modelled: the collar is
+        at least one largest grain high."""
+        column, _ = self.filling_column(psd)
+        return tuple(Frustum(r0, z0, r1, z1) for z0, z1, r0, r1 in column.sections if z1 > z0)
+
     def walls(self, psd: SizeDistribution) -> tuple[Wall, ...]:
         """Plate, cone (lifted when the lift stage starts) and the filling funnel and collar
-        (removed with the strike-off). ``psd`` as modelled: the collar is at least one
-        largest grain high."""
-        column, _ = self.filling_column(psd)
-        _, funnel, collar = column.sections
+        (removed with the strike-off)."""
+        cone, *filling = self.container(psd)
         lift = Motion("lift", (0.0, 0.0, self.lift_speed), self.lift_duration)
-        walls = [Wall("plate", Plate(self.plate_size)),
-                 Wall("cone", Frustum(self.r_bottom, 0.0, self.r_top, self.cone_height), lift),
-                 Wall("funnel", Frustum(funnel[2], funnel[0], funnel[3], funnel[1]),
-                      removed_after="fill")]
-        if collar[1] > collar[0]:
-            walls.append(Wall("collar", Frustum(collar[2], collar[0], collar[3], collar[1]),
-                              removed_after="fill"))
-        return tuple(walls)
+        return ((Wall("plate", Plate(self.plate_size)), Wall("cone", cone, lift))
+                + tuple(Wall(name, shape, removed_after="fill")
+                        for name, shape in zip(("funnel", "collar"), filling)))
 
     def stages(self, psd: SizeDistribution) -> tuple[Stage, ...]:
         """Fill until the grains in the cone, funnel and collar are at rest, strike off at the
@@ -164,14 +164,11 @@ class SlumpScene(Scene):
         the plate, 0.35 s (64 %) longer than the fills without one. The standards clean the
         plate around the mould before it is lifted (GB/T 50080, EN 12350-2); so does the
         strike-off."""
-        column, _ = self.filling_column(psd)
-        container = tuple(Frustum(r0, z0, r1, z1) for z0, z1, r0, r1 in column.sections
-                          if z1 > z0)
-        cone = Frustum(self.r_bottom, 0.0, self.r_top, self.cone_height)
+        container = self.container(psd)
         return (Stage("fill", End("rest", self.fill_max_time, self.fill_min_time,
                                   self.rest_speed, "[filling] max_time", within=container)),
                 Stage("strike", End("time", self.settle_after_strike),
-                      (StrikeOff(self.cone_height, keep=cone),)),
+                      (StrikeOff(self.cone_height, keep=container[0]),)),
                 Stage("lift", End("rest", self.rest_max_time, self.rest_min_time,
                                   self.rest_speed, "[rest] max_time")))
 

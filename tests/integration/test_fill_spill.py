@@ -13,6 +13,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from dem_orch import physics as ph
 from dem_orch.dumps import read_frames
 from dem_orch.engines import detect
 from dem_orch.packing import Packing
@@ -55,7 +56,7 @@ def _spill_run(engine, path, directory, container_rule):
                    stages=(replace(fill, end=end), strike, replace(lift, end=short)))
     _, steps = run_plan(case, model, plan, directory)
     fill_time = (steps[("end", "fill")] - steps[("start", "fill")]) * model.dt
-    t_fall = math.sqrt(2 * (stray[2] - r) / 9.81)
+    t_fall = math.sqrt(2 * (stray[2] - r) / ph.G_EARTH)
     first = read_frames(directory / "frames.dump")[0]
     return scene, fill_time, t_fall, first, len(inside)
 
